@@ -58,10 +58,18 @@ class StateFeedback(_ControllerFile):
     trim_states: dict[str, float]
     certificate: dict = field(default_factory=dict)
     H_internal: np.ndarray | None = None    # len(w) x len(states); None: zeros (w from v alone)
+    # |v_i| <= virtual_limits[i] at run time (the control ranges an LMI design was made to keep);
+    # None: no limit of the controller's own (the FMU inputs are clipped to the kinematic limits)
+    virtual_limits: np.ndarray | None = None
 
     def __post_init__(self):
         if self.H_internal is None:
             self.H_internal = np.zeros((self.F_internal.shape[0], len(self.states)))
+        if self.virtual_limits is not None:
+            self.virtual_limits = np.asarray(self.virtual_limits, float)
+            if self.virtual_limits.shape != (len(self.virtual),) or not np.all(self.virtual_limits > 0):
+                raise ControllerError(f"virtual_limits must be {len(self.virtual)} positive numbers, "
+                                      f"got {self.virtual_limits.tolist()}")
 
     @property
     def n_internal(self) -> int:
@@ -71,9 +79,18 @@ class StateFeedback(_ControllerFile):
         """(v[k], w[k+1]) from the state deviation x[k] - x_trim (SI) and the internal state w[k]."""
         z = np.concatenate([x_dev, w])
         v = -self.K @ z
+        if self.virtual_limits is not None:
+            v = np.clip(v, -self.virtual_limits, self.virtual_limits)
+        return v, self.advance(w, v, x_dev)
+
+    def advance(self, w: np.ndarray, v: np.ndarray, x_dev: np.ndarray) -> np.ndarray:
+        """w[k+1] from the virtual command v that went out at sample k: the command itself, or,
+        where it was clipped, the virtual command nearest to what the wings received (the
+        internal states model the commands in the delay line and the lag, so they follow the
+        commands as sent: no wind-up of that model under saturation)."""
         if not self.n_internal:
-            return v, w
-        return v, self.F_internal @ w + self.G_internal @ v + self.H_internal @ x_dev
+            return w
+        return self.F_internal @ w + self.G_internal @ v + self.H_internal @ x_dev
 
     def linear_form(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D): w[k+1] = A w + B x_dev, v = C w + D x_dev (the law with v substituted)."""
@@ -90,9 +107,11 @@ class StateFeedback(_ControllerFile):
                 "F_internal": self.F_internal.tolist(), "G_internal": self.G_internal.tolist(),
                 "H_internal": self.H_internal.tolist(),
                 "mixer": self.mixer.tolist(),
-                "law": "v = -K_virtual (x - x_trim) - K_internal w;  "
-                       "w <- F_internal w + G_internal v + H_internal (x - x_trim);  "
-                       "u = u_trim + mixer v = u_trim - K (x - x_trim) - mixer K_internal w",
+                "law": "v = -K_virtual (x - x_trim) - K_internal w, each v_i within +-virtual_limits_i if given;  "
+                       "w <- F_internal w + G_internal v_sent + H_internal (x - x_trim);  "
+                       "u = u_trim + mixer v = u_trim - K (x - x_trim) - mixer K_internal w, clipped to the "
+                       "kinematic limits; v_sent = v, or where u was clipped the least-squares v of the clipped u",
+                "virtual_limits": None if self.virtual_limits is None else self.virtual_limits.tolist(),
                 "sample_time": self.sample_time, "delay": self.delay,
                 "trim": {"inputs": self.trim_inputs, "states": self.trim_states},
                 "certificate": self.certificate}
@@ -145,6 +164,15 @@ class StateFeedback(_ControllerFile):
         trim = need("trim", dict)
         if "inputs" not in trim or not isinstance(trim["inputs"], dict):
             raise ControllerError(f"{origin}: field 'trim.inputs' missing")
+        limits = d.get("virtual_limits")        # optional: null or absent = none
+        if limits is not None:
+            try:
+                limits = np.array(limits, float)
+            except (ValueError, TypeError):
+                raise ControllerError(f"{origin}: field 'virtual_limits' must be a list of numbers or null") from None
+            if limits.shape != (len(virtual),) or not np.all(np.isfinite(limits) & (limits > 0)):
+                raise ControllerError(f"{origin}: field 'virtual_limits' must be {len(virtual)} positive numbers [rad], "
+                                      "one per virtual input, or null")
         K = np.hstack([Kv, Kw.reshape(len(virtual), nw)])
         for key, mat in (("K_virtual", Kv), ("K_internal", Kw), ("F_internal", Fw), ("G_internal", Gw),
                          ("H_internal", Hw), ("mixer", mixer)):
@@ -152,7 +180,8 @@ class StateFeedback(_ControllerFile):
                 raise ControllerError(f"{origin}: field '{key}' has non-finite entries")
         return cls(design=str(d.get("design", "")), states=tuple(states), virtual=tuple(virtual), inputs=tuple(inputs),
                    mixer=mixer, K=K, F_internal=Fw, G_internal=Gw, sample_time=ts, delay=float(delay), trim_inputs=dict(trim["inputs"]),
-                   trim_states=dict(trim.get("states", {})), certificate=dict(d.get("certificate", {})), H_internal=Hw)
+                   trim_states=dict(trim.get("states", {})), certificate=dict(d.get("certificate", {})), H_internal=Hw,
+                   virtual_limits=limits)
 
 
 
@@ -245,6 +274,7 @@ class OutputFeedback(_ControllerFile):
                 "law": "w <- Ac w + Bc (y - y_trim);  v = Cc w + Dc (y - y_trim);  "
                        "u = u_trim + mixer v = u_trim + Cc_inputs w + Dc_inputs (y - y_trim);  "
                        "y = the listed states, sampled every sample_time, u applied after delay",
+                "virtual_limits": None if self.virtual_limits is None else self.virtual_limits.tolist(),
                 "sample_time": self.sample_time, "delay": self.delay,
                 "trim": {"inputs": self.trim_inputs, "states": self.trim_states},
                 "certificate": self.certificate}

@@ -144,7 +144,7 @@ def lmi_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0, dec
     if radius >= rho or min(mins) < -1e-7 or peak > 1 + 1e-6:
         raise DesignError(f"lmi: certificate fails (spectral radius {radius:.5f} vs {rho:.5f}, "
                           f"LMI min eigenvalue {min(mins):.2e}, peak command {peak:.4f} of its range)")
-    return to_state_feedback(sm, K_s, plant, "lmi", sample_time, delay, certificate={
+    return to_state_feedback(sm, K_s, plant, "lmi", sample_time, delay, limit_commands=True, certificate={
         "closed_loop": "spectral radius", "value": radius, "required_radius": rho, "decay_rate": decay_rate,
         "lmi_min_eigenvalue": min(mins), "margin": float(t.value), "solver": used,
         "peak_command_over_ellipsoid": peak, "input_time_constant": plant.input_time_constant,

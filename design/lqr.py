@@ -9,7 +9,7 @@ from scipy.linalg import solve_continuous_are, solve_discrete_are
 
 from .controller import StateFeedback
 from .mixer import VIRTUAL, mixer_matrix
-from .plant import Plant
+from .plant import DiscretePlant, Plant
 from .scaled import scaled_model, to_state_feedback, with_integrators
 
 # Bryson's rule defaults: the deviation each state may have, the range of each virtual control
@@ -61,7 +61,7 @@ DEFAULT_INTEGRAL_TIME = 0.1
 POSITION = ("x", "y", "z")
 
 
-def lqr(plant: Plant, sample_time: float | None, delay: float = 0.0, tolerance=None, ranges=None,
+def lqr(plant: Plant | DiscretePlant, sample_time: float | None, delay: float = 0.0, tolerance=None, ranges=None,
         effort: float = DEFAULT_EFFORT, integral=(), integral_time: float = DEFAULT_INTEGRAL_TIME) -> StateFeedback:
     """LQR on the virtual controls: Q = I on the states and R = effort * I on the
     Bryson-scaled problem (x / tolerance, v / range).
@@ -77,15 +77,16 @@ def lqr(plant: Plant, sample_time: float | None, delay: float = 0.0, tolerance=N
                    Q = I after scaling by tolerance x integral_time [s]; a constant disturbance
                    then leaves no steady deviation of those states.  Off by default."""
     M = mixer_matrix(plant.inputs)
-    Bv = plant.B @ M
     x_scale, v_scale = bryson_weights(plant.states, VIRTUAL, tolerance, ranges)
     Sx, Sv = np.diag(x_scale), np.diag(v_scale)
-    A_s = np.linalg.solve(Sx, plant.A @ Sx)
-    B_s = np.linalg.solve(Sx, Bv @ Sv)
-    n, m = B_s.shape
+    n, m = len(plant.states), len(VIRTUAL)
     R = effort * np.eye(m)
     integral = tuple(integral or ())
     if sample_time is None:
+        if isinstance(plant, DiscretePlant):
+            raise DesignError("a continuous LQR needs the continuous plant, not a sampled map")
+        A_s = np.linalg.solve(Sx, plant.A @ Sx)
+        B_s = np.linalg.solve(Sx, plant.B @ M @ Sv)
         if delay:
             raise DesignError("a continuous LQR takes no delay: give a sample_time for a delayed design")
         if integral:

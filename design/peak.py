@@ -305,7 +305,7 @@ def peak_bound(plant: Plant, sample_time: float, delay: float = 0.0, disturbance
     def shown(name, value):
         return math.degrees(value) if name in ANGLES else value
     units = {s: ("rad" if s in ANGLES else "m/s" if s in ("u", "v", "w") else "SI") for s in outputs}
-    return to_state_feedback(sm, K_s, plant, "peak", sample_time, delay, certificate={
+    return to_state_feedback(sm, K_s, plant, "peak", sample_time, delay, limit_commands=True, certificate={
         "closed_loop": "spectral radius", "value": radius, "invariance_min_eigenvalue": least_all,
         "guaranteed_bound": {s: bounds[s] for s in outputs}, "guaranteed_bound_units": units,
         "guaranteed_bound_display": {s: shown(s, bounds[s]) for s in outputs},

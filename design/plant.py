@@ -73,3 +73,73 @@ class Plant:
                      inputs=self.inputs, disturbances=self.disturbances, trim_inputs=self.trim_inputs,
                      trim_states={k: v for k, v in self.trim_states.items() if k in names},
                      input_time_constant=self.input_time_constant)
+
+
+@dataclass
+class DiscretePlant:
+    """A plant given directly as its map over one sample period (SI, deviations from the trim),
+    for example the flapping FMU's one-wingbeat map (``pyfmu.sampled``):
+
+        x+ = Phi x + Phi_lag f + Gamma_first a + Gamma_second b + Gamma_w d
+        f+ = Lag f + Lag_first a + Lag_second b
+
+    x the body states, f the states of the input lag (one per input), a the input in effect for
+    the first ``split`` seconds of the period and b for the rest, d the disturbances held over
+    the period.  With a controller's delay tau = l T - m (``design.discrete``), a = u[k-l] and
+    b = u[k-l+1], split = T - m (l = 0: split = 0 and b = u[k]).  The designs take it where
+    they take a ``Plant`` (``design.scaled.scaled_model``), at its own sample time and delay."""
+    Phi: np.ndarray
+    Phi_lag: np.ndarray
+    Gamma_first: np.ndarray
+    Gamma_second: np.ndarray
+    Gamma_w: np.ndarray
+    Lag: np.ndarray
+    Lag_first: np.ndarray
+    Lag_second: np.ndarray
+    sample_time: float
+    delay: float
+    split: float
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    disturbances: tuple[str, ...]
+    trim_inputs: dict[str, float]
+    trim_states: dict[str, float] = field(default_factory=dict)
+    input_time_constant: float = 0.0     # [s] informational: the lag that Lag describes
+    source: str = ""
+
+    MATRICES = ("Phi", "Phi_lag", "Gamma_first", "Gamma_second", "Gamma_w", "Lag", "Lag_first", "Lag_second")
+
+    def __post_init__(self):
+        n, m, p = len(self.states), len(self.inputs), len(self.disturbances)
+        shapes = {"Phi": (n, n), "Phi_lag": (n, m), "Gamma_first": (n, m), "Gamma_second": (n, m),
+                  "Gamma_w": (n, p), "Lag": (m, m), "Lag_first": (m, m), "Lag_second": (m, m)}
+        for name, shape in shapes.items():
+            M = np.asarray(getattr(self, name), float)
+            setattr(self, name, M)
+            if M.shape != shape:
+                raise PlantError(f"field '{name}': shape {M.shape}, expected {shape} from the names")
+            if not np.all(np.isfinite(M)):
+                raise PlantError(f"field '{name}': non-finite entries")
+        if not (np.isfinite(self.sample_time) and self.sample_time > 0):
+            raise PlantError(f"field 'sample_time': {self.sample_time} s must be positive")
+        if not (np.isfinite(self.delay) and self.delay >= 0):
+            raise PlantError(f"field 'delay': {self.delay} s must be >= 0")
+        if not (0 <= self.split <= self.sample_time):
+            raise PlantError(f"field 'split': {self.split} s must be within [0, sample_time = {self.sample_time}]")
+
+    @classmethod
+    def from_dict(cls, d: dict, origin: str = "discrete plant") -> "DiscretePlant":
+        try:
+            trim = d["trim"]
+            return cls(**{k: np.array(d[k], float) for k in cls.MATRICES},
+                       sample_time=float(d["sample_time"]), delay=float(d["delay"]), split=float(d["split"]),
+                       states=tuple(d["states"]), inputs=tuple(d["inputs"]), disturbances=tuple(d["disturbances"]),
+                       trim_inputs=dict(trim["inputs"]), trim_states=dict(trim.get("states", {})),
+                       input_time_constant=float(d.get("input_time_constant", 0.0)), source=str(d.get("source", "")))
+        except KeyError as exc:
+            raise PlantError(f"{origin}: field {exc} missing") from None
+        except (TypeError, ValueError) as exc:
+            raise PlantError(f"{origin}: {exc}") from None
+
+    def index(self, names) -> list[int]:
+        return [self.states.index(n) for n in names]

@@ -406,7 +406,7 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
             big = scaled * (dA != 0)
             group_entries[name] = [f"{plant.states[r]}/{plant.states[c]}" for r, c in zip(*np.nonzero(big))
                                    if big[r, c] > 1e-8 * big.max()]
-    return to_state_feedback(setup.nominal, K_s, plant, "robust", sample_time, delay, certificate={
+    return to_state_feedback(setup.nominal, K_s, plant, "robust", sample_time, delay, limit_commands=True, certificate={
         "closed_loop": "spectral radius", "value": nominal_radius, "required_radius": rho, "decay_rate": decay_rate,
         "uncertainty": uncertainty, "groups": group_entries,
         "blocks": [{"states": [plant.states[i] for i in blk.states if i < setup.nominal.n],

@@ -7,6 +7,7 @@ disturbances by their bounds; the plant's input lag and the delay become interna
 discrete controller can be closed around it (``closed_loop_on_delayed_model``)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from .controller import StateFeedback
 from .discrete import discretize
 from .mixer import VIRTUAL, mixer_matrix
-from .plant import Plant
+from .plant import DiscretePlant, Plant
 
 
 def augment_lag(A, B, tau):
@@ -51,7 +52,13 @@ class ScaledModel:
         return np.tile(self.v_scale, (self.N - self.n) // self.m)
 
 
-def scaled_model(plant: Plant, sample_time: float, delay: float, x_scale, v_scale, d_scale=None) -> ScaledModel:
+def scaled_model(plant: Plant | DiscretePlant, sample_time: float, delay: float, x_scale, v_scale,
+                 d_scale=None) -> ScaledModel:
+    """The scaled discrete model z = (x, lag states, delayed commands) of a continuous plant
+    (exact zero-order hold, ``design.discrete``) or of a plant given as its sampled map
+    (``DiscretePlant``, which must be at this sample time and delay)."""
+    if isinstance(plant, DiscretePlant):
+        return scaled_discrete_model(plant, sample_time, delay, x_scale, v_scale, d_scale)
     M = mixer_matrix(plant.inputs)
     n, m = len(plant.states), len(VIRTUAL)
     Sx = np.diag(x_scale)
@@ -66,6 +73,59 @@ def scaled_model(plant: Plant, sample_time: float, delay: float, x_scale, v_scal
         dw = discretize(A_l, Bw_l, sample_time, 0.0)
         Gw = np.vstack([dw.G, np.zeros((dd.F.shape[0] - A_l.shape[0], Bw_s.shape[1]))])
     return ScaledModel(F=dd.F, G=dd.G, Gw=Gw, x_scale=np.asarray(x_scale), v_scale=np.asarray(v_scale),
+                       mixer=M, n=n, m=m)
+
+
+def scaled_discrete_model(plant: DiscretePlant, sample_time: float, delay: float, x_scale, v_scale,
+                          d_scale=None) -> ScaledModel:
+    """The scaled model of a plant given as its sampled map, in the layout of ``scaled_model``
+    (body states, lag states in virtual controls, l delayed commands).  The lag states are
+    f = M lambda: exact when the lag keeps the range of the mixer M (a lag alike on every
+    input, as the FMU's filter), which is checked."""
+    T = plant.sample_time
+    if abs(sample_time - T) > 1e-9 * T or abs(delay - plant.delay) > 1e-9 * T:
+        raise ValueError(f"the sampled plant is for sample_time {T} s and delay {plant.delay} s, not "
+                         f"{sample_time} s and {delay} s")
+    M = mixer_matrix(plant.inputs)
+    Mp = np.linalg.pinv(M)
+    n, m = len(plant.states), len(VIRTUAL)
+    Sx, Sv = np.diag(x_scale), np.diag(v_scale)
+    for name in ("Lag", "Lag_first", "Lag_second"):
+        L = getattr(plant, name) @ M
+        leak = np.max(np.abs(L - M @ (Mp @ L))) if L.size else 0.0
+        if leak > 1e-9 * max(1.0, np.max(np.abs(L))):
+            raise ValueError(f"sampled plant: {name} leaves the range of the mixer (by {leak:.2e}): the lag is not "
+                             "alike on the inputs")
+
+    def body(Mx):               # body rows, virtual-control columns, scaled
+        return np.linalg.solve(Sx, Mx @ M @ Sv)
+
+    def lag(Ml):
+        return np.linalg.solve(Sv, Mp @ Ml @ M @ Sv)
+    nl = n + m                 # the plant state of ``design.discrete``: (x, lag)
+    F0 = np.block([[np.linalg.solve(Sx, plant.Phi @ Sx), body(plant.Phi_lag)], [np.zeros((m, n)), lag(plant.Lag)]])
+    first = np.vstack([body(plant.Gamma_first), lag(plant.Lag_first)])
+    second = np.vstack([body(plant.Gamma_second), lag(plant.Lag_second)])
+    l = math.ceil(delay / T - 1e-12) if delay > 0 else 0
+    N = nl + l * m
+    F, G = np.zeros((N, N)), np.zeros((N, m))
+    F[:nl, :nl] = F0
+    if l == 0:                 # u[k] over the whole period (split 0), or only the first part
+        G[:nl] = second + (first if plant.split > 0 else 0)
+    else:
+        F[:nl, nl:nl + m] = first                     # u[k-l]
+        if l == 1:
+            G[:nl] = second                           # u[k-l+1] = u[k]
+        else:
+            F[:nl, nl + m:nl + 2 * m] = second        # u[k-l+1]
+        for i in range(l - 1):                        # shift register of past commands
+            F[nl + i * m:nl + (i + 1) * m, nl + (i + 1) * m:nl + (i + 2) * m] = np.eye(m)
+        G[nl + (l - 1) * m:] = np.eye(m)
+    Gw = None
+    if d_scale is not None:
+        Gw = np.zeros((N, len(plant.disturbances)))
+        Gw[:n] = np.linalg.solve(Sx, plant.Gamma_w @ np.diag(d_scale))
+    return ScaledModel(F=F, G=G, Gw=Gw, x_scale=np.asarray(x_scale), v_scale=np.asarray(v_scale),
                        mixer=M, n=n, m=m)
 
 
@@ -95,14 +155,17 @@ def with_integrators(sm: ScaledModel, states, names, sample_time: float, integra
 
 
 def to_state_feedback(sm: ScaledModel, K_s: np.ndarray, plant: Plant, design: str, sample_time: float,
-                      delay: float, certificate: dict) -> StateFeedback:
+                      delay: float, certificate: dict, limit_commands: bool = False) -> StateFeedback:
     """The SI controller of the scaled law v_s = -K_s z_s.  The internal states z[n:] are
     propagated by the controller from its commands (lag, delayed commands) and from the
-    measured state where they depend on it (integrators): H_internal."""
+    measured state where they depend on it (integrators): H_internal.  limit_commands: the
+    controller keeps each virtual control within its range (sm.v_scale) at run time."""
     n = sm.n
     Dw = np.diag(sm.w_scale)
     K = np.diag(sm.v_scale) @ K_s @ np.diag(1 / np.concatenate([sm.x_scale, sm.w_scale]))
     internal = sm.N > n
+    certificate = {**certificate, "design_model": getattr(plant, "source", "") or
+                   "stroke-averaged linear model, exact zero-order hold with the input lag and the delay"}
     H_s = sm.F[n:, :n].copy()   # the lag and delay rows are zero but for the exponential's roundoff
     H_s[np.abs(H_s) <= 1e-12 * np.max(np.abs(sm.F))] = 0.0
     return StateFeedback(design=design, states=plant.states, virtual=VIRTUAL, inputs=plant.inputs, mixer=sm.mixer,
@@ -110,7 +173,8 @@ def to_state_feedback(sm: ScaledModel, K_s: np.ndarray, plant: Plant, design: st
                          G_internal=Dw @ sm.G[n:, :] @ np.diag(1 / sm.v_scale) if internal else np.zeros((0, sm.m)),
                          H_internal=Dw @ H_s @ np.diag(1 / sm.x_scale) if internal else np.zeros((0, n)),
                          sample_time=sample_time, delay=delay, trim_inputs=dict(plant.trim_inputs),
-                         trim_states=dict(plant.trim_states), certificate=certificate)
+                         trim_states=dict(plant.trim_states), certificate=certificate,
+                         virtual_limits=sm.v_scale.copy() if limit_commands else None)
 
 
 def closed_loop_on_delayed_model(controller, plant: Plant, x_scale=None, v_scale=None) -> np.ndarray:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from . import analytic, hover, paper, unsteady
+from . import analytic, hover, paper, sampled, unsteady
 from .averaged import AveragedModel
 from .build import build_fmu
 from .floquet import ORBIT_STATES, floquet
@@ -361,3 +361,43 @@ def disturbance_bound(species="drosophila", fraction: float | None = None) -> di
     from design.hinf import default_disturbance_bound
     sp = analysis(species).species
     return default_disturbance_bound(sp.mass, sp.gravity, sp.wing_length, fraction)
+
+
+@lru_cache(maxsize=16)
+def _sampled(species_key: str, sample_time: float | None, delay: float) -> dict:
+    a = analysis(species_key)
+    sp = a.species
+    tr = sampled.sampled_trim(a.fmu, a.trim.inputs, sp.wing_length)
+    lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, sample_time, delay)
+    out = lm.to_dict()
+    T = lm.sample_time
+    mu = np.linalg.eigvals(np.asarray(out["Phi"]))
+    f = a.trim.inputs["frequency"]
+    # the orbit at the averaged trim (Floquet) drifts by this much per wingbeat
+    fl = floquet(a.fmu, a.trim.inputs, sp.wing_length)
+    step = sampled.WingbeatMap(a.fmu, a.trim.inputs)
+    try:
+        x0 = np.array([fl.orbit_start.get(s, 0.0) for s in sampled.BODY_STATES])
+        u0 = np.array([a.trim.inputs[n] for n in sampled.KINEMATIC])
+        x1, _ = step.advance(x0, u0, u0, u0, 1 / f, np.zeros(len(sampled.DISTURBANCES)), 1 / f)
+    finally:
+        step.close()
+    drift = dict(zip(("x", "y", "z"), ((x1[:3] - x0[:3]) * f).tolist()))
+    out.update({
+        "species": sp.name, "averaged_trim_inputs": dict(a.trim.inputs), "trim_closure": tr.closure,
+        "newton_iterations": tr.iterations, "fmu_runs": lm.runs, "whole_periods": lm.info["whole_periods"],
+        "averaged_trim_orbit_drift_m_s": drift,
+        "multipliers": _pairs(sorted(mu, key=lambda z: -abs(z))),
+        "exponents": _pairs(sorted(np.log(mu.astype(complex)) / T, key=lambda z: -z.real)),
+        "units": "SI: states as BODY_STATES (m, m/s, rad, rad/s), inputs rad, disturbances N and N m; "
+                 "split and sample_time in s"})
+    return out
+
+
+def sampled_report(species="drosophila", sample_time: float | None = None, delay: float = 5e-3) -> dict:
+    """The hover sampled once per wingbeat (``pyfmu.sampled``): the trim on the flapping orbit
+    (amplitude and offset with the body back where it started after each wingbeat) beside the
+    averaged trim and the drift of the orbit there, and the one-period map linearized at it for
+    a controller at ``sample_time`` (default one wingbeat) with ``delay`` [s] -- the fields of
+    ``design.plant.DiscretePlant`` -- with the map's multipliers and exponents ln(mu)/T."""
+    return _sampled(str(species), None if sample_time is None else float(sample_time), float(delay))

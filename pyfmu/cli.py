@@ -238,6 +238,28 @@ def cmd_floquet(args) -> int:
     return 0
 
 
+def cmd_sampled(args) -> int:
+    rep = analysis.sampled_report(args.species, args.sample_time, args.delay)
+    if _dump(rep, args):
+        return 0
+    print(f"# {rep['species']}: the hover sampled once per wingbeat (T = {rep['sample_time'] * 1e3:.4f} ms, delay "
+          f"{rep['delay'] * 1e3:.2f} ms: the command of {rep['whole_periods']} samples ago holds for the first "
+          f"{rep['split'] * 1e3:.4f} ms of each period)")
+    print(f"# trim on the flapping orbit (Newton, {rep['newton_iterations']} iterations, closure {rep['trim_closure']:.1e}) "
+          "beside the averaged trim:")
+    for name in ("stroke_amplitude_left", "stroke_offset_left"):
+        print(f"  {name:<24} {math.degrees(rep['trim']['inputs'][name]):10.4f} deg   averaged "
+              f"{math.degrees(rep['averaged_trim_inputs'][name]):10.4f} deg")
+    print("# orbit at phase 0:", ", ".join(f"{k} {v:+.4g}" for k, v in rep["trim"]["states"].items() if v))
+    drift = rep["averaged_trim_orbit_drift_m_s"]
+    print(f"# the orbit at the averaged trim drifts at x {drift['x']:+.3e}, z {drift['z']:+.3e} m/s (z down)")
+    print(f"# one-wingbeat map ({rep['fmu_runs']} FMU runs): exponents ln(mu)/T [1/s]:")
+    for re_, im in rep["exponents"]:
+        if abs(re_) > 1e-6 or abs(im) > 1e-6:
+            print(f"  {re_:10.3f} {im:+10.3f}i")
+    return 0
+
+
 def cmd_fct(args) -> int:
     rep = analysis.fct_report(args.species)
     if _dump(rep, args):
@@ -322,13 +344,20 @@ def _peak_lines(cert) -> list[str]:
 def cmd_design(args) -> int:
     from design.hinf import DEFAULT_EFFORT as HINF_EFFORT, hinf
     from design.lqr import DEFAULT_EFFORT as LQR_EFFORT, lqr
-    from design.plant import Plant
+    from design.plant import DiscretePlant, Plant
     rep = analysis.linearize_report(args.species)
     plant = Plant.from_dict(rep, origin=f"linear model of {args.species}")
     f = rep["trim"]["inputs"]["frequency"]
     ts = None if args.continuous else (args.sample_time or 1.0 / f)
     if args.integral and args.method != "lqr":
         raise ValueError(f"--integral is for lqr, not {args.method}")
+    model = args.model or ("sampled" if args.method == "peak" else "averaged")
+    if model == "sampled":
+        if args.method in ("hinfsyn", "robust") or ts is None:
+            raise ValueError(f"--model sampled: {'a continuous design' if ts is None else args.method} needs the "
+                             "continuous averaged model (--model averaged)")
+        plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
+                                        origin=f"sampled model of {args.species}")
     if args.method == "lqr":
         ctrl = lqr(plant, ts, delay=0.0 if args.continuous else args.delay,
                    effort=LQR_EFFORT if args.effort is None else args.effort,
@@ -500,6 +529,14 @@ def make_parser() -> argparse.ArgumentParser:
             a.add_argument("--plot", metavar="FILE", help="write a plot into this image file")
         a.set_defaults(func=func)
 
+    q = sub.add_parser("sampled", help="the hover sampled once per wingbeat: trim on the flapping orbit and the "
+                                       "one-wingbeat linear map (the model of `design --model sampled`)")
+    q.add_argument("--species", default="drosophila")
+    q.add_argument("--sample-time", type=float, default=None, help="controller period [s], whole wingbeats (default one)")
+    q.add_argument("--delay", type=float, default=5e-3, help="sensing-plus-actuation delay [s] (default 5 ms)")
+    q.add_argument("--json", action="store_true", help="print the result as JSON (schema in docs/cli.md)")
+    q.set_defaults(func=cmd_sampled)
+
     m = sub.add_parser("demo", help="the main job: build, analyse, control, and write a report")
     m.add_argument("--out", default="demo", help="report directory (default ./demo)")
     m.add_argument("--species", default="drosophila")
@@ -526,6 +563,10 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--disturbance-fraction", type=float, default=None,
                    help="robust designs: instead of the disturbance bound measured from the FMU's unsteady terms "
                         "(`hoverfmu unsteady`), assume this fraction of the weight (and of weight x wing length)")
+    d.add_argument("--model", choices=("averaged", "sampled"), default=None,
+                   help="design model: the stroke-averaged linear model, or the flapping hover sampled once per "
+                        "wingbeat (trim on the flapping orbit, one-wingbeat map; `hoverfmu sampled`), for lqr, hinf, "
+                        "lmi and peak (default: sampled for peak, averaged for the others)")
     d.add_argument("--out", help="write the controller JSON to this file")
     d.add_argument("--json", action="store_true", help="print the controller JSON")
     d.set_defaults(func=cmd_design)

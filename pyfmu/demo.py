@@ -63,7 +63,7 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
     from design.lmi import lmi_pole_placement
     from design.lqr import POSITION, lqr
     from design.peak import peak_bound
-    from design.plant import Plant
+    from design.plant import DiscretePlant, Plant
     from design.robust import robust_pole_placement
     from design.verify import (BOUND_SCENARIOS, DISTURBANCE_SCENARIOS, SCENARIOS, UNSTEADY_SCENARIOS, UNSTEADY_TERMS,
                                bound_signals, disturbance_signals, orbit_reference, simulate_closed_loop)
@@ -96,6 +96,8 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
     plant = Plant.from_dict(analysis.linearize_report(species), origin=f"linear model of {species}")
     period = 1.0 / a.trim.inputs["frequency"]
     delay = 5e-3
+    smp = analysis.sampled_report(species, period, delay)
+    sampled = DiscretePlant.from_dict(smp, origin=f"sampled model of {species}")
     makers = {
         "lqr": lambda: lqr(plant, period, delay=delay),
         "lqr_integral": lambda: lqr(plant, period, delay=delay, integral=POSITION),
@@ -103,7 +105,7 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
         "hinfsyn": lambda: hinfsyn(plant, period, delay=delay, disturbance_bound=bound),
         "lmi": lambda: lmi_pole_placement(plant, period, delay=delay, decay_rate=20.0),
         "robust": lambda: robust_pole_placement(plant, period, delay=delay),
-        "peak": lambda: peak_bound(plant, period, delay=delay, disturbance_bound=bound),
+        "peak": lambda: peak_bound(sampled, period, delay=delay, disturbance_bound=bound),
     }
     designs = {}
     for name, make in makers.items():
@@ -114,10 +116,14 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
         (out / f"{name}.json").write_text(json.dumps(ctrl.to_dict() | {"species": species}, indent=2))
 
     say(f"[6/{steps}] closed loops on the flapping FMU: perturbations, the unsteady terms on, disturbances")
-    ref = orbit_reference(a.fmu, a.trim.inputs, a.species.wing_length)
+    refs = {}             # the periodic orbit at each controller's trim inputs
     wingbeats = 120
     results, unsteady_runs, bound_runs, disturbed = {}, {}, {}, {}
     for name, (ctrl, _) in designs.items():
+        key = tuple(sorted(ctrl.trim_inputs.items()))
+        if key not in refs:
+            refs[key] = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)
+        ref = refs[key]
         runs, t0 = [], time.perf_counter()
         for scenario, perturbation in SCENARIOS.items():
             runs.append(simulate_closed_loop(ctrl, a.fmu, ref, perturbation, wingbeats=wingbeats, name=scenario))
@@ -165,6 +171,17 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
                     [(plane, _eig(c["floquet_exponent"]), _eig(c["averaged_eigenvalue"]), f"{c['relative_difference']:.1%}")
                      for plane in ("longitudinal", "lateral") for c in flo[plane]["comparison"]
                      if c["floquet_exponent"][1] >= 0]), "",
+             "## The hover sampled once per wingbeat", "",
+             "The controllers read the body once per wingbeat. The averaged trim is not quite a hover of the "
+             "flapping model: the orbit there drifts at "
+             f"{smp['averaged_trim_orbit_drift_m_s']['z'] * 1e3:+.2f} mm/s in z (z down). The trim on the "
+             "flapping orbit (the body back where it started after each wingbeat; Newton on FMU runs, closure "
+             f"{smp['trim_closure']:.0e}) asks for a stroke amplitude of "
+             f"{math.degrees(smp['trim']['inputs']['stroke_amplitude_left']):.3f}° instead of "
+             f"{math.degrees(smp['averaged_trim_inputs']['stroke_amplitude_left']):.3f}°. The one-wingbeat map "
+             f"linearized there ({smp['fmu_runs']} FMU runs, the 5 ms delay and the command filter in it) is "
+             "the design model of the peak design: it has the coupling of the stroke amplitude into the "
+             "pitch sampled at phase 0, which the averaged model has not (docs/design.md).", "",
              "## Flapping counter-torques and forces (tethered FMU)", "",
              _table(["axis", "FMU dM/dω [N m s]", "analytic (full)", "ratio"],
                     [(axis, f"{v['slope_N_m_s']:.3e}", f"{v['analytic_full_slope_N_m_s']:.3e}",
@@ -192,7 +209,8 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
              "disturbance bound measured above, LMI pole placement (every mode faster than 20/s, no saturation "
              "on an invariant ellipsoid holding 20° perturbations), robust stabilization over a ±20% polytope "
              "of the stability and control derivatives (one Lyapunov function), and the invariant ellipsoid of "
-             "the peak-bounded disturbance with its guaranteed attitude and velocity bound.", "",
+             "the peak-bounded disturbance with its guaranteed attitude and velocity bound. The peak design "
+             "is made on the hover sampled once per wingbeat (below); the others on the averaged model.", "",
              _table(["design", "certificate", "synthesis [s]", "verification [x real time]", "file"],
                     [(name, _certificate(c.certificate), f"{t:.3f}",
                       f"{len(results[name][0]) * wingbeats * period / results[name][1]:.1f}", f"`{name}.json`")

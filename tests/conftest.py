@@ -30,6 +30,15 @@ def period(plant):
     return 1.0 / plant.trim_inputs["frequency"]
 
 
+@pytest.fixture(scope="session")
+def sampled_plant():
+    """The Drosophila hover sampled once per wingbeat with the 5 ms delay, as
+    design.DiscretePlant (pyfmu.sampled: trim on the flapping orbit, one-wingbeat map)."""
+    from design.plant import DiscretePlant
+    from pyfmu import analysis
+    return DiscretePlant.from_dict(analysis.sampled_report("drosophila", delay=5e-3))
+
+
 def dickinson_cl(alpha):
     """Dickinson et al. 1999 lift coefficient, alpha in rad (written out here, independently)."""
     return 0.225 + 1.58 * math.sin(math.radians(2.13 * math.degrees(alpha) - 7.20))

@@ -1,4 +1,5 @@
-"""An independent simulation of a discrete controller against the continuous averaged plant.
+"""Independent simulations of a discrete controller against the continuous averaged plant
+(SampledPlant) and against a plant given as its one-period map (MapPlant).
 
 The plant dx/dt = A x + B M v_applied + Bw d with the FMU's first-order command lag, the
 controller sampling every period, its command applied exactly `delay` later and held (zero-order
@@ -60,4 +61,39 @@ class SampledPlant:
                     y = self._advance(y, applied, d, due - t)
                 t, applied = max(t, due), v_new
             y = self._advance(y, applied, d, end - t)
+        return np.array(xs), np.array(vs)
+
+
+class MapPlant:
+    """The controller against a ``design.plant.DiscretePlant`` in SI, per-wing inputs: its command
+    u = mixer v queued with the delay, the one in effect at the start of a period for the first
+    ``split`` seconds and the one that falls due inside it for the rest.  Independent of
+    design.scaled (no scaling, no virtual lag states, no shift register)."""
+
+    def __init__(self, plant):
+        self.plant, self.M = plant, mixer_matrix(plant.inputs)
+
+    def run(self, controller, x0, periods: int, disturbance=None):
+        p, T = self.plant, self.plant.sample_time
+        if abs(controller.delay - p.delay) > 1e-12 or abs(controller.sample_time - T) > 1e-12 * T:
+            raise ValueError("MapPlant: the controller runs at another sample time or delay than the map")
+        idx = [p.states.index(s) for s in controller.states]
+        x, f = np.asarray(x0, float).copy(), np.zeros(len(p.inputs))
+        w = np.zeros(controller.n_internal)
+        queue, applied = [], np.zeros(len(p.inputs))
+        xs, vs = [], []
+        for k in range(periods):
+            v, w = controller.command(x[idx], w)
+            xs.append(x.copy())
+            vs.append(v)
+            queue.append((k * T + controller.delay, self.M @ v))
+            while queue and queue[0][0] <= k * T + 1e-12 * T:      # due at the period's start
+                applied = queue.pop(0)[1]
+            first = second = applied
+            while queue and queue[0][0] < (k + 1) * T - 1e-12 * T:  # due within the period
+                second = queue.pop(0)[1]
+            d = np.zeros(len(p.disturbances)) if disturbance is None else disturbance[k]
+            x, f = (p.Phi @ x + p.Phi_lag @ f + p.Gamma_first @ first + p.Gamma_second @ second + p.Gamma_w @ d,
+                    p.Lag @ f + p.Lag_first @ first + p.Lag_second @ second)
+            applied = second
         return np.array(xs), np.array(vs)

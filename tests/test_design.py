@@ -89,6 +89,27 @@ def test_controller_json_round_trip(controller, tmp_path):
     assert np.allclose(np.array(d["K"]), controller.mixer @ controller.K[:, :len(controller.states)])
 
 
+def test_virtual_limits_hold_the_commands_and_the_internal_states_follow(controller, tmp_path):
+    """With virtual_limits each virtual command is held within +-limit, and the internal states
+    (the model of the delay line and the filter) are advanced with the command as limited; the
+    limits survive the JSON round trip."""
+    import dataclasses
+    limits = np.array([0.01, 0.02, 0.03, 0.04, 0.05])
+    limited = dataclasses.replace(controller, virtual_limits=limits)
+    x = np.zeros(len(controller.states))
+    x[controller.states.index("phi")] = 1.0          # a large roll: every command it drives saturates
+    x[controller.states.index("theta")] = -1.0
+    w = np.zeros(controller.n_internal)
+    v_free, _ = controller.command(x, w)
+    v, w_next = limited.command(x, w)
+    assert np.all(np.abs(v) <= limits) and np.any(np.abs(v_free) > limits)
+    assert np.allclose(v, np.clip(v_free, -limits, limits))
+    assert np.allclose(w_next, controller.F_internal @ w + controller.G_internal @ v + controller.H_internal @ x)
+    back = StateFeedback.load(limited.save(tmp_path / "limited.json"))
+    assert np.array_equal(back.virtual_limits, limits)
+    assert StateFeedback.load(controller.save(tmp_path / "free.json")).virtual_limits is None
+
+
 @pytest.mark.parametrize("change,field", [
     (lambda d: d.pop("K_virtual"), "K_virtual"),
     (lambda d: d.update(K_virtual=[[1.0, 2.0]]), "K_virtual"),
@@ -97,6 +118,9 @@ def test_controller_json_round_trip(controller, tmp_path):
     (lambda d: d.update(type="pid"), "type"),
     (lambda d: d["trim"].pop("inputs"), "trim.inputs"),
     (lambda d: d.update(sample_time=0), "sample_time"),
+    (lambda d: d.update(virtual_limits=[0.1, 0.2]), "virtual_limits"),
+    (lambda d: d.update(virtual_limits=[0.1, 0.2, -0.3, 0.1, 0.1]), "virtual_limits"),
+    (lambda d: d.update(virtual_limits="wide"), "virtual_limits"),
 ])
 def test_malformed_controller_is_rejected_naming_the_field(controller, tmp_path, change, field):
     d = controller.to_dict()
@@ -207,12 +231,14 @@ def test_hinf_recovers_the_flapping_fmu(hinf_controller, reference, scenario, li
 
 @pytest.mark.parametrize("scenario,limit_s", [("pitch40", 0.25), ("roll30", 0.25), ("roll100", 0.35), ("yaw30", 0.15)])
 def test_lmi_recovers_the_flapping_fmu(lmi_controller, reference, scenario, limit_s):
-    """The LMI design on the flapping FMU; 20 deg perturbations are inside its ellipsoid, so
-    from 30 deg the commands may clip only near the start, and from 40 and 100 deg it recovers."""
+    """The LMI design on the flapping FMU; 20 deg perturbations are inside its ellipsoid, and
+    from 30, 40 and 100 deg it recovers with its virtual commands held within the control ranges
+    (its virtual_limits), so that no FMU input reaches a kinematic limit."""
     fmu = analysis.analysis("drosophila").fmu
     run = simulate_closed_loop(lmi_controller, fmu, reference, SCENARIOS[scenario], wingbeats=140, name=scenario)
     key = next(iter(SCENARIOS[scenario]))
     assert run.metrics[key]["settle_time_s"] < limit_s, run.metrics
+    assert not run.metrics["clipped"]
 
 
 @pytest.mark.parametrize("scenario,limit_s,may_clip", [("pitch40", 0.08, False), ("roll100", 0.2, True),

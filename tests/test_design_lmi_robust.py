@@ -13,11 +13,11 @@ from design.hinf import default_disturbance_bound
 from design.lqr import DesignError, bryson_weights
 from design.mixer import VIRTUAL
 from design.peak import PEAK_OUTPUTS, peak_bound
-from design.plant import Plant
+from design.plant import DiscretePlant, Plant
 from design.robust import robust_decay_rate, robust_pole_placement
-from design.verify import orbit_reference, simulate_closed_loop
+from design.verify import SCENARIOS, orbit_reference, simulate_closed_loop
 from pyfmu import analysis
-from sampled_plant import SampledPlant
+from sampled_plant import MapPlant, SampledPlant
 
 DELAY = 5e-3
 ANGLES = ("phi", "theta", "psi")
@@ -147,6 +147,33 @@ def test_robust_sample_check_catches_missing_constraint_points(monkeypatch):
         robust.robust_pole_placement(scalar_plant(), 0.004, decay_rate=1.02 * 404.76, groups=HEAVE, samples=500)
 
 
+def virtual_commands(run, controller):
+    """The virtual commands that reached the FMU, from its inputs: v = M^+ (u - u_trim)."""
+    u = np.array([run.commands[i] for i in controller.inputs]).T
+    u_trim = np.array([controller.trim_inputs[i] for i in controller.inputs])
+    return np.linalg.lstsq(controller.mixer, (u - u_trim).T, rcond=None)[0].T
+
+
+@pytest.mark.parametrize("which,scenario,limit_s", [
+    ("robust", "pitch40", 0.25), ("robust", "roll100", 0.35), ("robust", "roll30", 0.25),
+    ("peak", "pitch40", 0.25), ("peak", "roll100", 0.5), ("peak", "roll30", 0.25)])
+def test_robust_and_peak_recover_the_flapping_fmu(robust_controller, peak_controller, which, scenario, limit_s):
+    """The standard pitch and roll perturbations on the flapping FMU, from the orbit at each
+    design's trim: back within 2 deg and staying there in the stated time, the virtual commands
+    within the control ranges the designs keep (their virtual_limits; none of the FMU inputs
+    clipped).  Without those limits both designs lose 100 deg of roll (docs/design.md, "Large
+    perturbations")."""
+    ctrl = robust_controller if which == "robust" else peak_controller
+    a = analysis.analysis("drosophila")
+    ref = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)
+    run = simulate_closed_loop(ctrl, a.fmu, ref, SCENARIOS[scenario], wingbeats=140, name=scenario)
+    key = next(iter(SCENARIOS[scenario]))
+    assert run.metrics[key]["settle_time_s"] < limit_s, run.metrics[key]
+    assert run.metrics[key]["final_error"] < 1.0
+    assert not run.metrics["clipped"]
+    assert np.all(np.abs(virtual_commands(run, ctrl)) <= ctrl.virtual_limits * (1 + 1e-9))
+
+
 def test_robust_bad_specifications_are_named():
     plant = scalar_plant()
     with pytest.raises(DesignError, match="uncertainty"):
@@ -158,7 +185,10 @@ def test_robust_bad_specifications_are_named():
 
 
 # ----------------------------------------------------------------------------------------------
-# the invariant ellipsoid for a peak-bounded disturbance
+# the invariant ellipsoid for a peak-bounded disturbance.  The delivered design is on the
+# flapping hover sampled once per wingbeat (pyfmu.sampled, the `sampled_plant` fixture); the
+# same design on the averaged model is checked on the continuous plant, and its known excess
+# on the FMU is kept as the reason for the sampled model.
 
 @pytest.fixture(scope="module")
 def bound():
@@ -166,23 +196,40 @@ def bound():
 
 
 @pytest.fixture(scope="module")
-def peak_controller(plant, period, bound):
-    return peak_bound(plant, period, delay=DELAY, disturbance_bound=bound)
+def peak_controller(sampled_plant, period, bound):
+    return peak_bound(sampled_plant, period, delay=DELAY, disturbance_bound=bound)
 
 
 @pytest.fixture(scope="module")
-def impulse(plant, period, peak_controller, bound):
+def averaged_peak_controller(plant, period, bound):
+    return peak_bound(plant, period, delay=DELAY, disturbance_bound=bound)
+
+
+def impulse_response(sim, controller, states, bound, disturbances, lags=300):
     """h[i][k] = the sampled state k + 1 periods after a pulse of channel i at its bound over the
-    first period, on the continuous plant (independent simulation), per unit of the channel."""
-    sim = SampledPlant(plant, period)
-    b = np.array([bound[d] for d in plant.disturbances])
+    first period, per unit of the channel (channels x lags x states), simulated by ``sim``."""
+    b = np.array([bound[d] for d in disturbances])
     out = []
     for i in range(len(b)):
-        d = np.zeros((300, len(b)))
+        d = np.zeros((lags, len(b)))
         d[0, i] = b[i]
-        xs, _ = sim.run(peak_controller, np.zeros(len(plant.states)), 300, disturbance=d)
+        xs, _ = sim.run(controller, np.zeros(len(states)), lags, disturbance=d)
         out.append(xs[1:])
-    return np.array(out)            # channels x lags x states
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def impulse(sampled_plant, peak_controller, bound):
+    """On the sampled map, by tests/sampled_plant.MapPlant (no design.scaled)."""
+    return impulse_response(MapPlant(sampled_plant), peak_controller, sampled_plant.states, bound,
+                            sampled_plant.disturbances)
+
+
+@pytest.fixture(scope="module")
+def averaged_impulse(plant, period, averaged_peak_controller, bound):
+    """On the continuous averaged plant, by matrix exponentials (no design.discrete)."""
+    return impulse_response(SampledPlant(plant, period), averaged_peak_controller, plant.states, bound,
+                            plant.disturbances)
 
 
 def worst_sequence(h, j, horizon):
@@ -194,134 +241,147 @@ def worst_sequence(h, j, horizon):
     return (np.sign(hj) * (np.abs(hj) > 1e-9 * np.abs(hj).max())).T
 
 
-def test_peak_certificate(peak_controller, bound):
-    cert = peak_controller.certificate
+@pytest.mark.parametrize("which", ["sampled", "averaged"])
+def test_peak_certificate(peak_controller, averaged_peak_controller, bound, which):
+    ctrl = peak_controller if which == "sampled" else averaged_peak_controller
+    cert = ctrl.certificate
     assert cert["invariance_min_eigenvalue"] > 0 and cert["value"] < 1
     assert cert["peak_command_over_ellipsoid"] <= 1
     assert cert["disturbance_bound"] == pytest.approx(bound)
     assert set(cert["guaranteed_bound"]) == set(PEAK_OUTPUTS)
     for s in PEAK_OUTPUTS:
         assert 0 < cert["worst_case_peak"][s] <= cert["guaranteed_bound"][s]
-    print("\npeak: guaranteed " + ", ".join(f"{s} {shown(s, v)}" for s, v in cert["guaranteed_bound"].items()))
+    print(f"\npeak ({which}): guaranteed " + ", ".join(f"{s} {shown(s, v)}" for s, v in cert["guaranteed_bound"].items()))
 
 
-def test_peak_bound_holds_on_the_continuous_plant(plant, period, peak_controller, bound, impulse):
-    """(a) From z = 0, on the continuous plant with hold, delay and lag, every sampled attitude
-    and velocity stays within the guaranteed bound for disturbances with every channel within
-    its bound, held over each period: uniform random, random signs every period, bang-bang with
-    random dwell, constant at each corner of the box, and the worst case of each output (the
-    bang-bang sequence of the signs of its impulse response).  (b) How close they come."""
-    g = peak_controller.certificate["guaranteed_bound"]
-    out = [plant.states.index(s) for s in PEAK_OUTPUTS]
-    b = np.array([bound[d] for d in plant.disturbances])
-    q, P = len(b), 250
-    sim = SampledPlant(plant, period)
+def linear_battery(sim, controller, states, bound, disturbances, h, periods=250):
+    """(a) From z = 0 every sampled attitude and velocity stays within the guaranteed bound for
+    disturbances with every channel within its bound, held over each period: uniform random,
+    random signs every period, bang-bang with random dwell, constant at each corner of the box,
+    and the worst case of each output (the bang-bang sequence of the signs of its impulse
+    response h).  (b) That worst case reaches the l1 norm of h, the certificate's exact worst
+    case (two computations).  Returns the observed / guaranteed ratios per case."""
+    g = controller.certificate["guaranteed_bound"]
+    out = [list(states).index(s) for s in PEAK_OUTPUTS]
+    b = np.array([bound[d] for d in disturbances])
+    q, P = len(b), periods
     rng = np.random.default_rng(11)
     cases = {"uniform random": [rng.uniform(-1, 1, (P, q)) for _ in range(30)],
              "random signs": [rng.choice([-1.0, 1.0], (P, q)) for _ in range(30)],
              "bang-bang, random dwell": [np.repeat(rng.choice([-1.0, 1.0], (P, q)), rng.geometric(0.1, P), axis=0)[:P]
                                          for _ in range(30)],
              "constant, box corners": [np.tile(c, (P, 1)) for c in itertools.product((-1.0, 1.0), repeat=q)],
-             "worst case per output": [np.vstack([s * worst_sequence(impulse, j, P), np.zeros((1, q))])
+             "worst case per output": [np.vstack([s * worst_sequence(h, j, P), np.zeros((1, q))])
                                        for j in out for s in (1, -1)]}
     ratios = {}
+    limit = np.array([g[s] for s in PEAK_OUTPUTS])
     for name, sequences in cases.items():
         worst = np.zeros(len(out))
         for w in sequences:
-            xs, _ = sim.run(peak_controller, np.zeros(len(plant.states)), P, disturbance=w * b)
+            xs, _ = sim.run(controller, np.zeros(len(states)), P, disturbance=w * b)
             worst = np.maximum(worst, np.max(np.abs(xs[:, out]), axis=0))
-        ratios[name] = dict(zip(PEAK_OUTPUTS, worst / np.array([g[s] for s in PEAK_OUTPUTS])))
-        assert np.all(worst <= np.array([g[s] for s in PEAK_OUTPUTS]) * (1 + 1e-9)), (name, ratios[name])
-    # the worst-case sequence reaches the l1 norm of the simulated impulse response, which is the
-    # certificate's exact worst case (two computations: simulation here, the discrete model there)
-    l1 = np.abs(impulse[:, :P - 1, :]).sum(axis=(0, 1))
+        ratios[name] = dict(zip(PEAK_OUTPUTS, worst / limit))
+        assert np.all(worst <= limit * (1 + 1e-9)), (name, ratios[name])
+    l1 = np.abs(h[:, :P - 1, :]).sum(axis=(0, 1))
     for j, s in zip(out, PEAK_OUTPUTS):
-        assert l1[j] == pytest.approx(peak_controller.certificate["worst_case_peak"][s], rel=1e-6)
-    print("\npeak, observed / guaranteed on the continuous plant:")
+        assert l1[j] == pytest.approx(controller.certificate["worst_case_peak"][s], rel=1e-6)
+    return ratios
+
+
+def test_peak_bound_holds_on_the_sampled_map(sampled_plant, peak_controller, bound, impulse):
+    """The delivered design on its own model, simulated apart from design.scaled."""
+    ratios = linear_battery(MapPlant(sampled_plant), peak_controller, sampled_plant.states, bound,
+                            sampled_plant.disturbances, impulse)
+    print("\npeak, observed / guaranteed on the sampled map:")
     for name, r in ratios.items():
         print(f"  {name:<26}" + "".join(f"  {s} {v:.3f}" for s, v in r.items()))
 
 
-@pytest.fixture(scope="module")
-def reference():
+def test_averaged_peak_bound_holds_on_the_continuous_plant(plant, period, averaged_peak_controller, bound,
+                                                           averaged_impulse):
+    """The design on the averaged model, on the continuous plant with hold, delay and lag."""
+    ratios = linear_battery(SampledPlant(plant, period), averaged_peak_controller, plant.states, bound,
+                            plant.disturbances, averaged_impulse)
+    print("\naveraged peak design, observed / guaranteed on the continuous plant:")
+    for name, r in ratios.items():
+        print(f"  {name:<26}" + "".join(f"  {s} {v:.3f}" for s, v in r.items()))
+
+
+def fmu_run(controller, bound, names, sequence, wingbeats):
+    """The controller on the flapping FMU from the periodic orbit at its trim inputs, channel i
+    at bound_i * sequence(k)[i] over period k."""
     a = analysis.analysis("drosophila")
-    return orbit_reference(a.fmu, a.trim.inputs, a.species.wing_length)
-
-
-def fmu_run(controller, reference, bound, names, sequence, wingbeats):
-    """The controller on the flapping FMU from the orbit, channel i at bound_i * sequence(k)[i]
-    over period k."""
-    fmu = analysis.analysis("drosophila").fmu
+    reference = orbit_reference(a.fmu, controller.trim_inputs, a.species.wing_length)
     T = controller.sample_time
     dist = {d: (lambda t, i=i, b=bound[d]: b * sequence(int(math.floor(t / T + 1e-9)))[i]) for i, d in enumerate(names)}
-    return simulate_closed_loop(controller, fmu, reference, {}, wingbeats=wingbeats, disturbance=dist)
+    return simulate_closed_loop(controller, a.fmu, reference, {}, wingbeats=wingbeats, disturbance=dist)
 
 
 CHANNELS = ("dist_force_x", "dist_force_y", "dist_force_z", "dist_torque_x", "dist_torque_y", "dist_torque_z")
 STEP_CASES = ([f"{d} {s}" for d in CHANNELS for s in "+-"] + ["all +", "all -"]
               + [f"worst step {o} {s}" for o in PEAK_OUTPUTS for s in "+-"])
-# Known to exceed the bound on the FMU (docs/design.md, "Peak-bounded disturbance"): the flapping
-# model turns the collective-amplitude change that the lift channel asks for into pitch, which
-# the stroke-averaged linear model has not; with the pitch torque and the forward force at the
-# same sign, theta reaches 1.06 of its bound.  The check stays as it is.
-FMU_BEYOND_BOUND = {"all -": "lift-to-pitch coupling of the flapping model, not in the averaged linear model"}
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.xfail(reason=FMU_BEYOND_BOUND[c], strict=True))
-                                  if c in FMU_BEYOND_BOUND else c for c in STEP_CASES])
-def test_peak_bound_holds_on_the_flapping_fmu(plant, peak_controller, reference, bound, impulse, case):
+def step_signs(case, h, states):
+    if case.startswith("worst step"):   # the box corner whose linear step response peaks highest in it
+        _, _, out, sign = case.split()
+        step = np.cumsum(h[:, :, list(states).index(out)], axis=1)       # channels x lags
+        k = int(np.argmax(np.abs(step).sum(axis=0)))
+        return np.sign(step[:, k]) * (np.abs(step[:, k]) > 1e-9 * np.abs(step[:, k]).max()) * (1 if sign == "+" else -1)
+    if case.startswith("all"):
+        return np.ones(len(CHANNELS)) * (1 if case.endswith("+") else -1)
+    d, sign = case.split()
+    return np.eye(len(CHANNELS))[CHANNELS.index(d)] * (1 if sign == "+" else -1)
+
+
+@pytest.mark.parametrize("case", STEP_CASES)
+def test_peak_bound_holds_on_the_flapping_fmu(sampled_plant, peak_controller, bound, impulse, case):
     """(c) On the nonlinear flapping FMU, from the orbit, steps at the bound: each channel alone
     with either sign, all together with either sign, and for each output the corner of the box
     whose linear step response peaks highest in it, with both signs.  The sampled deviation of
     every attitude and velocity from the orbit stays below the guaranteed bound."""
     g = peak_controller.certificate["guaranteed_bound"]
-    names = list(plant.disturbances)
-    assert tuple(names) == CHANNELS
-    if case.startswith("worst step"):   # the box corner whose linear step response peaks highest in it
-        _, _, out, sign = case.split()
-        step = np.cumsum(impulse[:, :, plant.states.index(out)], axis=1)       # channels x lags
-        k = int(np.argmax(np.abs(step).sum(axis=0)))
-        c = np.sign(step[:, k]) * (np.abs(step[:, k]) > 1e-9 * np.abs(step[:, k]).max()) * (1 if sign == "+" else -1)
-    elif case.startswith("all"):
-        c = np.ones(len(names)) * (1 if case.endswith("+") else -1)
-    else:
-        d, sign = case.split()
-        c = np.eye(len(names))[names.index(d)] * (1 if sign == "+" else -1)
-    run = fmu_run(peak_controller, reference, bound, names, lambda k: c, 150)
+    assert tuple(sampled_plant.disturbances) == CHANNELS
+    c = step_signs(case, impulse, sampled_plant.states)
+    run = fmu_run(peak_controller, bound, CHANNELS, lambda k: c, 150)
     r = {s: float(np.max(np.abs(run.states[s]))) / g[s] for s in PEAK_OUTPUTS}
-    print(f"\npeak on the FMU, {case}, observed (from the orbit) / guaranteed:" + "".join(f"  {s} {v:.3f}" for s, v in r.items()))
+    print(f"\npeak on the FMU, {case}, observed / guaranteed:" + "".join(f"  {s} {v:.3f}" for s, v in r.items()))
     assert not run.metrics["clipped"]
     assert max(r.values()) < 1, r
 
 
-def test_peak_bound_on_the_flapping_fmu_worst_case_sequences(plant, peak_controller, reference, bound, impulse):
-    """The worst case of each output (its bang-bang sequence, 120 periods, either sign) on the
-    flapping FMU.  The deviation is taken from the undisturbed closed-loop run: the orbit at
-    the averaged trim climbs at 12.7 mm/s and a controller holding z stops the climb, so the
-    sampled w of the fly at rest sits 0.0127 m/s off the orbit (docs/design.md); that offset is
-    no response to the disturbance and would use up a third of the w bound.  All six stay below
-    their bounds; the ratios from the orbit are printed beside them."""
+def test_peak_bound_on_the_flapping_fmu_worst_case_sequences(sampled_plant, peak_controller, bound, impulse):
+    """The worst case of each output on the sampled map (its bang-bang sequence, 120 periods,
+    either sign) on the flapping FMU: all six outputs stay below their bounds, measured from the
+    orbit.  The fly left alone stays on the orbit (the sampled trim does not drift)."""
     g = peak_controller.certificate["guaranteed_bound"]
-    names = list(plant.disturbances)
     H = 121
-    base = fmu_run(peak_controller, reference, bound, names, lambda k: np.zeros(len(names)), H + 19)
-    # the fly at rest: its sampled w is the orbit's climb rate off the orbit's
-    assert abs(base.states["w"][-1] + reference["w"]) < 0.1 * abs(reference["w"])
+    rest = fmu_run(peak_controller, bound, CHANNELS, lambda k: np.zeros(len(CHANNELS)), H + 19)
+    assert max(float(np.max(np.abs(rest.states[s]))) / g[s] for s in PEAK_OUTPUTS) < 1e-5
     rows = []
     for s_out in PEAK_OUTPUTS:
-        seq = worst_sequence(impulse, plant.states.index(s_out), H)
+        seq = worst_sequence(impulse, sampled_plant.states.index(s_out), H)
         for sign in (1, -1):
-            run = fmu_run(peak_controller, reference, bound, names,
-                          lambda k, seq=seq, sign=sign: sign * seq[k] if k < len(seq) else np.zeros(len(names)), H + 19)
-            rel = {s: float(np.max(np.abs(run.states[s] - base.states[s]))) / g[s] for s in PEAK_OUTPUTS}
-            orbit = {s: float(np.max(np.abs(run.states[s]))) / g[s] for s in PEAK_OUTPUTS}
-            rows.append((f"worst {s_out} {'+' if sign > 0 else '-'}", rel, orbit))
-    print("\npeak on the flapping FMU, worst-case sequences, observed / guaranteed "
-          "(from the undisturbed run | from the orbit):")
-    for label, rel, orbit in rows:
-        print(f"  {label:<12}" + "".join(f"  {s} {rel[s]:.3f}|{orbit[s]:.3f}" for s in PEAK_OUTPUTS))
-    beyond = [(label, s, round(rel[s], 3)) for label, rel, _ in rows for s in PEAK_OUTPUTS if rel[s] >= 1]
+            run = fmu_run(peak_controller, bound, CHANNELS,
+                          lambda k, seq=seq, sign=sign: sign * seq[k] if k < len(seq) else np.zeros(len(CHANNELS)), H + 19)
+            rows.append((f"worst {s_out} {'+' if sign > 0 else '-'}",
+                         {s: float(np.max(np.abs(run.states[s]))) / g[s] for s in PEAK_OUTPUTS}))
+    print("\npeak on the flapping FMU, worst-case sequences of the sampled map, observed / guaranteed:")
+    for label, r in rows:
+        print(f"  {label:<12}" + "".join(f"  {s} {r[s]:.3f}" for s in PEAK_OUTPUTS))
+    beyond = [(label, s, round(r[s], 3)) for label, r in rows for s in PEAK_OUTPUTS if r[s] >= 1]
     assert not beyond, beyond
+
+
+def test_averaged_peak_bound_is_exceeded_on_the_flapping_fmu(plant, averaged_peak_controller, bound):
+    """Why the delivered design uses the sampled map: the same design on the averaged model
+    misses the coupling of the collective amplitude into the pitch sampled at phase 0, and with
+    every channel at -bound its theta leaves its guaranteed bound on the FMU (docs/design.md)."""
+    g = averaged_peak_controller.certificate["guaranteed_bound"]
+    run = fmu_run(averaged_peak_controller, bound, CHANNELS, lambda k: -np.ones(len(CHANNELS)), 150)
+    ratio = float(np.max(np.abs(run.states["theta"]))) / g["theta"]
+    print(f"\naveraged peak design on the FMU, all -: theta {ratio:.3f} of its bound")
+    assert ratio > 1
 
 
 def test_peak_bad_specifications_are_named(plant, period, bound):
@@ -351,7 +411,7 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
 
     def fake(name, controller):
         def design_(plant, sample_time, **kwargs):
-            seen[name] = (sample_time, kwargs)
+            seen[name] = (sample_time, kwargs, plant)
             return controller
         return design_
     monkeypatch.setattr(design.robust, "robust_pole_placement", fake("robust", robust_controller))
@@ -364,7 +424,14 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
     assert main(["design", "peak"]) == 0
     text = capsys.readouterr().out
     assert seen["peak"][1]["disturbance_bound"] == pytest.approx(bound)
+    assert isinstance(seen["peak"][2], DiscretePlant)          # by default on the sampled hover
+    assert isinstance(seen["robust"][2], Plant) and not isinstance(seen["robust"][2], DiscretePlant)
     assert f"theta {math.degrees(peak_controller.certificate['guaranteed_bound']['theta']):.4g} deg" in text
+    assert main(["design", "peak", "--model", "averaged"]) == 0
+    capsys.readouterr()
+    assert isinstance(seen["peak"][2], Plant)
+    assert main(["design", "robust", "--model", "sampled"]) == 2
+    assert "robust needs the continuous averaged model" in capsys.readouterr().err
     assert main(["design", "peak", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["design"] == "peak" and d["type"] == "state_feedback"

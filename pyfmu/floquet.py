@@ -15,42 +15,80 @@ from typing import Mapping
 import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
-from .simulate import model_description, unzipped
+from .averaged import COMMANDS, DISTURBANCES
+from .simulate import BODY_STATES, model_description, unzipped
 
 # Position and heading do not feed back into the dynamics: the map acts on these.
 ORBIT_STATES = ("u", "v", "w", "phi", "theta", "p", "q", "r")
+KINEMATIC = COMMANDS[1:]            # the commands a controller moves (the frequency stays)
 
 
-class OneWingbeat:
-    """A Co-Simulation instance re-initialized for each one-wingbeat run (fmi2Reset)."""
+class MapError(RuntimeError):
+    """A run of the one-wingbeat map was refused; the message says why."""
+
+
+class WingbeatMap:
+    """Runs of the FMU over whole wingbeats from phase 0: free flight at fixed commands for the
+    Poincaré map here, and, for ``pyfmu.sampled``, from a given command-filter state with one
+    command set for the first part of the period and another for the rest, under a held
+    disturbance.  One Co-Simulation instance, re-initialized for each run (fmi2Reset)."""
 
     def __init__(self, fmu: str | Path, inputs: Mapping[str, float], steps_per_wingbeat: int = 512,
                  parameters: Mapping[str, float] | None = None):
         md = model_description(fmu)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.types = {v.name: v.type for v in md.modelVariables}
         self.inputs = dict(inputs)
         self.parameters = dict(parameters or {})
+        unknown = [n for n in list(self.inputs) + list(self.parameters) if n not in self.vr]
+        if unknown:
+            raise MapError(f"the FMU has no variable {', '.join(unknown)}")
         self.steps = int(steps_per_wingbeat)
         self.period = 1.0 / self.inputs["frequency"]
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped(fmu),
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="floquet")
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="sampled")
         self._fmu.instantiate()
         self.runs = 0
 
-    def advance(self, state: np.ndarray) -> np.ndarray:
-        """The orbit states after one wingbeat of free flight from ``state`` (phase 0)."""
-        f = self._fmu
-        f.reset()
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        names = list(self.inputs) + list(self.parameters) + list(ORBIT_STATES)  # Real parameters only
-        values = list(self.inputs.values()) + list(self.parameters.values()) + list(state)
-        f.setReal([self.vr[n] for n in names], [float(v) for v in values])
-        f.setInteger([self.vr["steps_per_wingbeat"]], [self.steps])
-        f.exitInitializationMode()
-        f.doStep(0.0, self.period)
+    def advance(self, x, f, a, b, split: float, d, duration: float):
+        """(body states, filter states) after ``duration`` seconds from phase 0: body x
+        (BODY_STATES), filter f and commands a then b (KINEMATIC, absolute values), a until
+        ``split`` seconds, the disturbance d (DISTURBANCES) held."""
+        fmu, vr = self._fmu, self.vr
+        fmu.reset()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        for name, value in self.parameters.items():
+            if self.types[name] == "Boolean":
+                fmu.setBoolean([vr[name]], [bool(value)])
+            elif self.types[name] == "Integer":
+                fmu.setInteger([vr[name]], [int(value)])
+            else:
+                fmu.setReal([vr[name]], [float(value)])
+        fmu.setInteger([vr["steps_per_wingbeat"]], [self.steps])
+        start = {**self.inputs, **dict(zip(KINEMATIC, f)), **dict(zip(BODY_STATES, x))}
+        fmu.setReal([vr[n] for n in start], [float(v) for v in start.values()])
+        fmu.exitInitializationMode()          # the command filter starts at f
+        fmu.setReal([vr[n] for n in DISTURBANCES], [float(v) for v in d])
+        t = 0.0
+        for command, end in ((a, split), (b, duration)):
+            if end > t:
+                fmu.setReal([vr[n] for n in KINEMATIC], [float(v) for v in command])
+                fmu.doStep(t, end - t)
+                t = end
         self.runs += 1
-        return np.array(f.getReal([self.vr[n] for n in ORBIT_STATES]))
+        names = list(BODY_STATES) + [f"{n}_filtered" for n in KINEMATIC]
+        out = np.array(fmu.getReal([vr[n] for n in names]))
+        return out[:len(BODY_STATES)], out[len(BODY_STATES):]
+
+    def free_wingbeat(self, orbit_state: np.ndarray) -> np.ndarray:
+        """The orbit states (ORBIT_STATES) after one wingbeat of free flight at the commands the
+        map was made with, from the orbit state at phase 0 (the rest of the body states zero)."""
+        x = np.zeros(len(BODY_STATES))
+        x[[BODY_STATES.index(s) for s in ORBIT_STATES]] = orbit_state
+        u = np.array([self.inputs[n] for n in KINEMATIC])
+        x1, _ = self.advance(x, u, u, u, self.period, np.zeros(len(DISTURBANCES)), self.period)
+        return x1[[BODY_STATES.index(s) for s in ORBIT_STATES]]
 
     def close(self):
         if self._fmu is not None:
@@ -75,14 +113,14 @@ def _scales(length: float, f: float) -> np.ndarray:
     return np.array([length * f] * 3 + [1e-2] * 2 + [0.1 * f] * 3)
 
 
-def monodromy(step: OneWingbeat, x: np.ndarray, scales: np.ndarray, rel_step: float = 1e-5) -> np.ndarray:
+def monodromy(step: WingbeatMap, x: np.ndarray, scales: np.ndarray, rel_step: float = 1e-5) -> np.ndarray:
     n = len(x)
     M = np.zeros((n, n))
     for j in range(n):
         h = rel_step * scales[j]
         e = np.zeros(n)
         e[j] = h
-        M[:, j] = (step.advance(x + e) - step.advance(x - e)) / (2 * h)
+        M[:, j] = (step.free_wingbeat(x + e) - step.free_wingbeat(x - e)) / (2 * h)
     return M
 
 
@@ -93,20 +131,20 @@ def floquet(fmu: str | Path, trim_inputs: Mapping[str, float], wing_length: floa
     trim_inputs  FMU inputs of the trim (``pyfmu.hover.trim(...).inputs``)
     wing_length  [m], for the state scales
     """
-    step = OneWingbeat(fmu, trim_inputs, steps_per_wingbeat)
+    step = WingbeatMap(fmu, trim_inputs, steps_per_wingbeat)
     try:
         f = trim_inputs["frequency"]
         scales = _scales(wing_length, f)
         x = np.zeros(len(ORBIT_STATES))
         M = None
         for _ in range(max_newton):
-            r = step.advance(x) - x
+            r = step.free_wingbeat(x) - x
             if np.max(np.abs(r) / scales) < tol:
                 break
             M = monodromy(step, x, scales)
             x = x - np.linalg.solve(M - np.eye(len(x)), r)
         M = monodromy(step, x, scales)
-        closure = float(np.max(np.abs(step.advance(x) - x) / scales))
+        closure = float(np.max(np.abs(step.free_wingbeat(x) - x) / scales))
         mu = np.linalg.eigvals(M)
         order = np.argsort(-np.abs(np.log(mu.astype(complex))))
         mu = mu[order]

@@ -36,76 +36,14 @@ from pathlib import Path
 from typing import Mapping
 
 import numpy as np
-from fmpy.fmi2 import FMU2Slave
 
-from .averaged import COMMANDS, DISTURBANCES
-from .floquet import ORBIT_STATES
+from .averaged import DISTURBANCES
+from .floquet import KINEMATIC, ORBIT_STATES, WingbeatMap
 from .hover import _symmetric
-from .simulate import BODY_STATES, model_description, unzipped
-
-KINEMATIC = COMMANDS[1:]            # the commands a controller moves (the frequency stays)
-
+from .simulate import BODY_STATES, model_description
 
 class SampledError(RuntimeError):
     """No trim or no linear model of the sampled hover; the message says why."""
-
-
-class WingbeatMap:
-    """One Co-Simulation instance, re-initialized for each run of the map P (fmi2Reset)."""
-
-    def __init__(self, fmu: str | Path, inputs: Mapping[str, float], steps_per_wingbeat: int = 512,
-                 parameters: Mapping[str, float] | None = None):
-        md = model_description(fmu)
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.types = {v.name: v.type for v in md.modelVariables}
-        self.inputs = dict(inputs)
-        self.parameters = dict(parameters or {})
-        unknown = [n for n in list(self.inputs) + list(self.parameters) if n not in self.vr]
-        if unknown:
-            raise SampledError(f"the FMU has no variable {', '.join(unknown)}")
-        self.steps = int(steps_per_wingbeat)
-        self.period = 1.0 / self.inputs["frequency"]
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped(fmu),
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="sampled")
-        self._fmu.instantiate()
-        self.runs = 0
-
-    def advance(self, x, f, a, b, split: float, d, duration: float):
-        """(body states, filter states) after ``duration`` seconds from phase 0: body x
-        (BODY_STATES), filter f and commands a then b (KINEMATIC, absolute values), a until
-        ``split`` seconds, the disturbance d (DISTURBANCES) held."""
-        fmu, vr = self._fmu, self.vr
-        fmu.reset()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        for name, value in self.parameters.items():
-            if self.types[name] == "Boolean":
-                fmu.setBoolean([vr[name]], [bool(value)])
-            elif self.types[name] == "Integer":
-                fmu.setInteger([vr[name]], [int(value)])
-            else:
-                fmu.setReal([vr[name]], [float(value)])
-        fmu.setInteger([vr["steps_per_wingbeat"]], [self.steps])
-        start = {**self.inputs, **dict(zip(KINEMATIC, f)), **dict(zip(BODY_STATES, x))}
-        fmu.setReal([vr[n] for n in start], [float(v) for v in start.values()])
-        fmu.exitInitializationMode()          # the command filter starts at f
-        fmu.setReal([vr[n] for n in DISTURBANCES], [float(v) for v in d])
-        t = 0.0
-        for command, end in ((a, split), (b, duration)):
-            if end > t:
-                fmu.setReal([vr[n] for n in KINEMATIC], [float(v) for v in command])
-                fmu.doStep(t, end - t)
-                t = end
-        self.runs += 1
-        names = list(BODY_STATES) + [f"{n}_filtered" for n in KINEMATIC]
-        out = np.array(fmu.getReal([vr[n] for n in names]))
-        return out[:len(BODY_STATES)], out[len(BODY_STATES):]
-
-    def close(self):
-        if self._fmu is not None:
-            self._fmu.terminate()
-            self._fmu.freeInstance()
-            self._fmu = None
 
 
 def _state_scales(length: float, f: float) -> np.ndarray:

@@ -84,10 +84,8 @@ class StateFeedback(_ControllerFile):
         return v, self.advance(w, v, x_dev)
 
     def advance(self, w: np.ndarray, v: np.ndarray, x_dev: np.ndarray) -> np.ndarray:
-        """w[k+1] from the virtual command v that went out at sample k: the command itself, or,
-        where it was clipped, the virtual command nearest to what the wings received (the
-        internal states model the commands in the delay line and the lag, so they follow the
-        commands as sent: no wind-up of that model under saturation)."""
+        """w[k+1] from w[k], the virtual command v of sample k (as limited by virtual_limits)
+        and the measured deviation."""
         if not self.n_internal:
             return w
         return self.F_internal @ w + self.G_internal @ v + self.H_internal @ x_dev
@@ -108,9 +106,9 @@ class StateFeedback(_ControllerFile):
                 "H_internal": self.H_internal.tolist(),
                 "mixer": self.mixer.tolist(),
                 "law": "v = -K_virtual (x - x_trim) - K_internal w, each v_i within +-virtual_limits_i if given;  "
-                       "w <- F_internal w + G_internal v_sent + H_internal (x - x_trim);  "
+                       "w <- F_internal w + G_internal v + H_internal (x - x_trim);  "
                        "u = u_trim + mixer v = u_trim - K (x - x_trim) - mixer K_internal w, clipped to the "
-                       "kinematic limits; v_sent = v, or where u was clipped the least-squares v of the clipped u",
+                       "kinematic limits",
                 "virtual_limits": None if self.virtual_limits is None else self.virtual_limits.tolist(),
                 "sample_time": self.sample_time, "delay": self.delay,
                 "trim": {"inputs": self.trim_inputs, "states": self.trim_states},
@@ -274,7 +272,6 @@ class OutputFeedback(_ControllerFile):
                 "law": "w <- Ac w + Bc (y - y_trim);  v = Cc w + Dc (y - y_trim);  "
                        "u = u_trim + mixer v = u_trim + Cc_inputs w + Dc_inputs (y - y_trim);  "
                        "y = the listed states, sampled every sample_time, u applied after delay",
-                "virtual_limits": None if self.virtual_limits is None else self.virtual_limits.tolist(),
                 "sample_time": self.sample_time, "delay": self.delay,
                 "trim": {"inputs": self.trim_inputs, "states": self.trim_states},
                 "certificate": self.certificate}

@@ -115,7 +115,7 @@ def bound_signals(spec: dict, bound: dict[str, float]):
 def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | Path, reference: dict[str, float],
                          perturbation: dict[str, float], wingbeats: int = 40, name: str = "",
                          disturbance: dict | None = None, sensor_noise: dict[str, float] | None = None,
-                         seed: int = 0, parameters: dict | None = None, anti_windup: bool = True) -> Run:
+                         seed: int = 0, parameters: dict | None = None) -> Run:
     """perturbation: initial deviations of body states (SI); disturbance: {dist_* input: d(t)},
     set at every communication step; parameters: FMU parameters set before initialization
     (e.g. UNSTEADY_TERMS).  The controller reads the body states it names
@@ -170,13 +170,9 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
         for k in range(wingbeats + 1):
             x = np.array(slave.getReal([vr[s] for s in states])) - x_ref
             measured = x[read] + noise_std * rng.standard_normal(len(read)) if sensor_noise else x[read]
-            v, w_next = controller.command(measured, w)
+            v, w = controller.command(measured, w)
             u = dict(zip(controller.inputs, u_trim + controller.mixer @ v))
             u, was_clipped = clip(u)
-            if was_clipped and anti_windup and isinstance(controller, StateFeedback):
-                sent = np.array([u[i] for i in controller.inputs]) - u_trim
-                w_next = controller.advance(w, np.linalg.lstsq(controller.mixer, sent, rcond=None)[0], measured)
-            w = w_next
             clipped_any |= was_clipped
             pending.append((k * T + controller.delay, np.array([u[i] for i in controller.inputs])))
             t_samples.append(t)

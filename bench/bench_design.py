@@ -5,7 +5,8 @@ the speed of its closed-loop verification on the flapping FMU, side by side in o
 
 Synthesis: wall time of each design call (best of N; the LMI designs once, they take tens of
 seconds), on the linear model of `hoverfmu linearize` with the measured disturbance bound,
-one sample per wingbeat and the 5 ms delay.  Verification: one 120-wingbeat closed loop from
+one sample per wingbeat and the 5 ms delay (and on the hover sampled once per wingbeat,
+``pyfmu.sampled``, whose making is timed too).  Verification: one 120-wingbeat closed loop from
 40 deg of pitch per design, as simulated seconds per wall second (x real time), and the
 ratio to the FMU alone (free flight, no controller, the same communication pattern).
 """
@@ -67,18 +68,27 @@ def main() -> None:
         ("hinfsyn (output feedback)", args.repeats, lambda: hinfsyn(plant, T, delay=delay, disturbance_bound=bound)),
         ("lmi (decay 20/s, input limits)", 1, lambda: lmi_pole_placement(plant, T, delay=delay, decay_rate=20.0)),
     ]
-    try:
-        from design.robust import robust_pole_placement
-        designs.append(("robust (polytope, common Lyapunov)", 1, lambda: robust_pole_placement(plant, T, delay=delay)))
-    except ImportError:
-        pass
-    try:
-        from design.peak import peak_bound
-        designs.append(("peak (invariant ellipsoid)", 1, lambda: peak_bound(plant, T, delay=delay, disturbance_bound=bound)))
-    except ImportError:
-        pass
+    from design.peak import peak_bound
+    from design.plant import DiscretePlant
+    from design.robust import robust_pole_placement
+    from pyfmu.sampled import sampled_linear_model, sampled_trim
+    sp = a.species
 
-    ref = orbit_reference(a.fmu, plant.trim_inputs, a.species.wing_length)
+    def sampled_model():
+        tr = sampled_trim(a.fmu, a.trim.inputs, sp.wing_length)
+        lm = sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, T, delay)
+        return DiscretePlant.from_dict(lm.to_dict())
+    t_map, sampled = best_of(args.repeats, sampled_model)
+    print(f"the hover sampled once per wingbeat (trim on the flapping orbit + one-wingbeat map, FMU runs): "
+          f"{t_map:.3f} s")
+    designs += [
+        ("robust (polytope, common Lyapunov)", 1, lambda: robust_pole_placement(plant, T, delay=delay)),
+        ("peak (invariant ellipsoid, averaged)", 1, lambda: peak_bound(plant, T, delay=delay, disturbance_bound=bound)),
+        ("peak (invariant ellipsoid, sampled)", 1, lambda: peak_bound(sampled, T, delay=delay, disturbance_bound=bound)),
+        ("lqr (sampled)", args.repeats, lambda: lqr(sampled, T, delay=delay)),
+    ]
+
+    refs = {}
     wingbeats = 120
     simulated = wingbeats * T
     t_alone = min(fmu_alone(a.fmu, plant.trim_inputs, wingbeats, SUBSTEPS) for _ in range(args.repeats))
@@ -87,6 +97,10 @@ def main() -> None:
     print(f"{'design':<38} {'synthesis [s]':>14} {'verification [x real time]':>27} {'FMU alone / closed loop':>24}")
     for name, repeats, make in designs:
         t_syn, ctrl = best_of(repeats, make)
+        key = tuple(sorted(ctrl.trim_inputs.items()))
+        if key not in refs:     # the periodic orbit at the design's trim inputs
+            refs[key] = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)
+        ref = refs[key]
         t_ver, _ = best_of(repeats, lambda: simulate_closed_loop(ctrl, a.fmu, ref, SCENARIOS["pitch40"],
                                                                  wingbeats=wingbeats, name="pitch40"))
         print(f"{name:<38} {t_syn:14.3f} {simulated / t_ver:27.1f} {t_alone / t_ver:24.2f}")

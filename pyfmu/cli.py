@@ -334,8 +334,8 @@ def _peak_lines(cert) -> list[str]:
     g, u = cert["guaranteed_bound_display"], cert["display_units"]
     return [f"# closed loop spectral radius {cert['value']:.4f}; peak command over the invariant ellipsoid "
             f"{cert['peak_command_over_ellipsoid']:.3f} of its range",
-            "# guaranteed peak (every disturbance channel within its bound, held over each period; linear model, "
-            "at the samples):",
+            "# guaranteed peak (every disturbance channel within its bound, held over each period; on the design "
+            "model, at the samples):",
             "  " + "  ".join(f"{k} {v:.4g} {u[k]}" for k, v in g.items()),
             "# exact worst case over that bound (l1 norm) / guaranteed:",
             "  " + "  ".join(f"{k} {v:.3f}" for k, v in cert["worst_case_over_bound"].items())]
@@ -401,6 +401,11 @@ def cmd_design(args) -> int:
         return 0
     cert = out["certificate"]
     print(f"# {rep['species']}: {args.method} ({'continuous' if ts is None else f'discrete, T = {ts * 1e3:.3f} ms, delay {ctrl.delay * 1e3:.2f} ms'})")
+    if cert.get("design_model"):
+        print(f"# design model: {cert['design_model']}")
+    if out.get("virtual_limits"):
+        print("# virtual commands held within +-" + ", ".join(
+            f"{v} {math.degrees(lim):.0f} deg" for v, lim in zip(out["virtual_inputs"], out["virtual_limits"])))
     if args.method in ("robust", "peak"):
         print("\n".join(_robust_lines(cert) if args.method == "robust" else _peak_lines(cert)))
         if args.out:

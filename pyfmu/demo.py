@@ -210,7 +210,9 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
              "on an invariant ellipsoid holding 20° perturbations), robust stabilization over a ±20% polytope "
              "of the stability and control derivatives (one Lyapunov function), and the invariant ellipsoid of "
              "the peak-bounded disturbance with its guaranteed attitude and velocity bound. The peak design "
-             "is made on the hover sampled once per wingbeat (below); the others on the averaged model.", "",
+             "is made on the hover sampled once per wingbeat (below); the others on the averaged model. The "
+             "LMI designs (pole placement, robust, peak) hold their virtual commands within the control ranges "
+             "they were designed for.", "",
              _table(["design", "certificate", "synthesis [s]", "verification [x real time]", "file"],
                     [(name, _certificate(c.certificate), f"{t:.3f}",
                       f"{len(results[name][0]) * wingbeats * period / results[name][1]:.1f}", f"`{name}.json`")

@@ -39,18 +39,28 @@ class DelayedDiscrete:
     delay: float                # tau [s]
 
 
-def discretize(A: np.ndarray, B: np.ndarray, sample_time: float, delay: float = 0.0) -> DelayedDiscrete:
+def delay_split(sample_time: float, delay: float) -> tuple[int, float]:
+    """(l, m) with delay = l T - m, l = ceil(delay / T), 0 <= m < T (m within 1e-12 T of 0 or
+    of T is taken as 0: a delay that is a whole number of periods up to rounding)."""
     if not sample_time > 0:
         raise ValueError(f"sample_time = {sample_time} s must be positive")
     if not delay >= 0:
         raise ValueError(f"delay = {delay} s must be >= 0")
-    n, m = B.shape
     T = sample_time
     l = math.ceil(delay / T - 1e-12) if delay > 0 else 0
+    m = l * T - delay
+    if m < 1e-12 * T or m > T * (1 - 1e-12):
+        l, m = round(delay / T), 0.0
+    return l, m
+
+
+def discretize(A: np.ndarray, B: np.ndarray, sample_time: float, delay: float = 0.0) -> DelayedDiscrete:
+    n, m = B.shape
+    T = sample_time
+    l, m_len = delay_split(T, delay)
     if l == 0:
         Phi, Gamma = _integral(A, B, T)
         return DelayedDiscrete(F=Phi, G=Gamma, n_states=n, n_inputs=m, whole_periods=0, sample_time=T, delay=0.0)
-    m_len = l * T - delay                         # m in the docstring, 0 <= m < T
     Phi = expm(A * T)
     E_m, Gamma_b = _integral(A, B, m_len)         # u[k-l+1] over the last m of the period
     _, I_first = _integral(A, B, T - m_len)       # u[k-l] over the first T - m

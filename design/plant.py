@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .discrete import delay_split
+
 
 class PlantError(ValueError):
     """A malformed plant description; the message names the file and the field."""
@@ -107,6 +109,8 @@ class DiscretePlant:
     input_time_constant: float = 0.0     # [s] informational: the lag that Lag describes
     source: str = ""
 
+    whole_periods: int = field(init=False, default=0)    # l: a = u[k-l] (from delay and sample_time)
+
     MATRICES = ("Phi", "Phi_lag", "Gamma_first", "Gamma_second", "Gamma_w", "Lag", "Lag_first", "Lag_second")
 
     def __post_init__(self):
@@ -124,8 +128,13 @@ class DiscretePlant:
             raise PlantError(f"field 'sample_time': {self.sample_time} s must be positive")
         if not (np.isfinite(self.delay) and self.delay >= 0):
             raise PlantError(f"field 'delay': {self.delay} s must be >= 0")
-        if not (0 <= self.split <= self.sample_time):
-            raise PlantError(f"field 'split': {self.split} s must be within [0, sample_time = {self.sample_time}]")
+        l, m = delay_split(self.sample_time, self.delay)
+        split = self.sample_time - m if l else 0.0
+        if abs(self.split - split) > 1e-9 * self.sample_time:
+            raise PlantError(f"field 'split': {self.split} s, but a delay of {self.delay} s at sample_time "
+                             f"{self.sample_time} s holds the older command for {split} s of each period")
+        self.whole_periods = l
+
 
     @classmethod
     def from_dict(cls, d: dict, origin: str = "discrete plant") -> "DiscretePlant":

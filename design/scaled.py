@@ -7,7 +7,6 @@ disturbances by their bounds; the plant's input lag and the delay become interna
 discrete controller can be closed around it (``closed_loop_on_delayed_model``)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,7 +105,7 @@ def scaled_discrete_model(plant: DiscretePlant, sample_time: float, delay: float
     F0 = np.block([[np.linalg.solve(Sx, plant.Phi @ Sx), body(plant.Phi_lag)], [np.zeros((m, n)), lag(plant.Lag)]])
     first = np.vstack([body(plant.Gamma_first), lag(plant.Lag_first)])
     second = np.vstack([body(plant.Gamma_second), lag(plant.Lag_second)])
-    l = math.ceil(delay / T - 1e-12) if delay > 0 else 0
+    l = plant.whole_periods
     N = nl + l * m
     F, G = np.zeros((N, N)), np.zeros((N, m))
     F[:nl, :nl] = F0

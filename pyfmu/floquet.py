@@ -54,6 +54,8 @@ class WingbeatMap:
         """(body states, filter states) after ``duration`` seconds from phase 0: body x
         (BODY_STATES), filter f and commands a then b (KINEMATIC, absolute values), a until
         ``split`` seconds, the disturbance d (DISTURBANCES) held."""
+        if not 0.0 <= split <= duration:
+            raise MapError(f"split = {split} s must be within [0, duration = {duration} s]")
         fmu, vr = self._fmu, self.vr
         fmu.reset()
         fmu.setupExperiment(startTime=0.0)

@@ -37,6 +37,8 @@ from typing import Mapping
 
 import numpy as np
 
+from design.discrete import delay_split
+
 from .averaged import DISTURBANCES
 from .floquet import KINEMATIC, ORBIT_STATES, WingbeatMap
 from .hover import _symmetric
@@ -112,15 +114,6 @@ def sampled_trim(fmu: str | Path, averaged_inputs: Mapping[str, float], wing_len
                        closure=float(np.max(np.abs(r))), averaged_inputs=base, iterations=it)
 
 
-def delay_split(sample_time: float, delay: float) -> tuple[int, float]:
-    """(l, split): the controller's command u[k-l] holds over [0, split) of each period and
-    u[k-l+1] over the rest (``design.discrete``: tau = l T - m, split = T - m; l = 0: split 0)."""
-    if not delay >= 0:
-        raise SampledError(f"delay = {delay} s must be >= 0")
-    l = math.ceil(delay / sample_time - 1e-12) if delay > 0 else 0
-    return l, (sample_time - (l * sample_time - delay)) if l else 0.0
-
-
 @dataclass
 class SampledLinearModel:
     """The one-period map P linearized at a sampled trim, SI, over KINEMATIC commands:
@@ -149,7 +142,7 @@ class SampledLinearModel:
     info: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """The plain form that ``design.plant.SampledPlant.from_dict`` reads."""
+        """The plain form that ``design.plant.DiscretePlant.from_dict`` reads."""
         keys = ("Phi", "Phi_lag", "Gamma_first", "Gamma_second", "Gamma_w", "Lag", "Lag_first", "Lag_second")
         return {**{k: getattr(self, k).tolist() for k in keys},
                 "sample_time": self.sample_time, "delay": self.delay, "split": self.split,
@@ -167,24 +160,28 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
     sample_time  [s], an integer number of wingbeats (default one: 1/frequency)
     delay        [s], the controller's sensing-plus-actuation delay
     wing_length, mass, gravity  [m, kg, m/s2]: the scales of the steps"""
-    f = trim.inputs["frequency"]
-    T = 1 / f if sample_time is None else float(sample_time)
-    beats = T * f
+    freq = trim.inputs["frequency"]
+    T = 1 / freq if sample_time is None else float(sample_time)
+    beats = T * freq
     if not (T > 0 and abs(beats - round(beats)) < 1e-9 and round(beats) >= 1):
-        raise SampledError(f"sample_time = {T} s must be a whole number of wingbeats (1/f = {1 / f} s): the map "
+        raise SampledError(f"sample_time = {T} s must be a whole number of wingbeats (1/f = {1 / freq} s): the map "
                            "samples the body at one wingbeat phase")
-    l, split = delay_split(T, delay)
-    tau = {v.name: v.start for v in model_description(fmu).modelVariables}["command_time_constant"]
-    tau = float((parameters or {}).get("command_time_constant", tau))
+    try:
+        l, m = delay_split(T, delay)         # the controller's layout (design.discrete)
+    except ValueError as exc:
+        raise SampledError(f"sampled linear model: {exc}") from None
+    split = T - m if l else 0.0              # u[k-l] holds over [0, split), u[k-l+1] after it
+    filter_tau = {v.name: v.start for v in model_description(fmu).modelVariables}["command_time_constant"]
+    filter_tau = float((parameters or {}).get("command_time_constant", filter_tau))
     mapper = WingbeatMap(fmu, trim.inputs, steps_per_wingbeat, parameters)
     try:
         x0 = np.array([trim.states[s] for s in BODY_STATES])
         u0 = np.array([trim.inputs[n] for n in KINEMATIC])
         d0 = np.zeros(len(DISTURBANCES))
         weight = mass * gravity
-        parts = [("x", x0, 1e-5 * _state_scales(wing_length, f)), ("f", u0, np.full(len(u0), 1e-5)),
+        parts = [("x", x0, 1e-5 * _state_scales(wing_length, freq)), ("f", u0, np.full(len(u0), 1e-5)),
                  ("a", u0, np.full(len(u0), 1e-5)), ("b", u0, np.full(len(u0), 1e-5)),
-                 ("d", d0, 1e-3 * weight * np.array([1, 1, 1, wing_length, wing_length, wing_length]))]
+                 ("d", d0, 1e-5 * weight * np.array([1, 1, 1, wing_length, wing_length, wing_length]))]
         columns = {}
         for key, base, steps in parts:
             cols_x, cols_f = [], []
@@ -199,16 +196,16 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
                 cols_x.append((out[0][0] - out[1][0]) / (2 * h))
                 cols_f.append((out[0][1] - out[1][1]) / (2 * h))
             columns[key] = (np.array(cols_x).T, np.array(cols_f).T)
-        x1, f1 = mapper.advance(x0, u0, u0, u0, split, d0, T)
+        x1, _ = mapper.advance(x0, u0, u0, u0, split, d0, T)
         runs = mapper.runs
     finally:
         mapper.close()
-    drift = np.abs(x1 - x0) / _state_scales(wing_length, f)
+    drift = np.abs(x1 - x0) / _state_scales(wing_length, freq)
     if not np.all(np.isfinite([c for pair in columns.values() for m in pair for c in m.ravel()])):
         raise SampledError("sampled linear model: non-finite differences (the FMU runs diverged)")
     return SampledLinearModel(Phi=columns["x"][0], Phi_lag=columns["f"][0], Gamma_first=columns["a"][0],
                               Gamma_second=columns["b"][0], Gamma_w=columns["d"][0], Lag=columns["f"][1],
                               Lag_first=columns["a"][1], Lag_second=columns["b"][1], sample_time=T,
                               delay=float(delay), split=split, trim=trim, runs=runs,
-                              info={"whole_periods": l, "input_time_constant": tau, "trim_drift": float(drift.max()),
-                                    "filter_drift": float(np.max(np.abs(f1 - u0)))})
+                              info={"whole_periods": l, "input_time_constant": filter_tau,
+                                    "trim_drift": float(drift.max())})

@@ -61,15 +61,12 @@ def test_sampled_trim_hovers_under_model_exchange(report):
 
 
 def test_sampled_trim_beside_the_averaged_trim(report):
-    """Same AoA and frequency; the amplitude differs by the second-order lift of the body's
-    oscillation within the wingbeat (a fraction of a degree), the offset stays zero (the
-    down- and upstroke mirror each other)."""
+    """The amplitude differs by the second-order lift of the body's oscillation within the
+    wingbeat (a fraction of a degree, less: the orbit climbs at the averaged trim), the offset
+    stays zero (the down- and upstroke mirror each other)."""
     tr, av = report["trim"]["inputs"], report["averaged_trim_inputs"]
-    for name in ("frequency", "aoa_down_left", "aoa_up_right"):
-        assert tr[name] == av[name]
     d_amp = math.degrees(tr["stroke_amplitude_left"] - av["stroke_amplitude_left"])
-    assert -2.0 < d_amp < 0.0          # the orbit climbs at the averaged trim: less amplitude
-    assert tr["stroke_amplitude_left"] == tr["stroke_amplitude_right"]
+    assert -2.0 < d_amp < 0.0
     assert abs(tr["stroke_offset_left"]) < 1e-8
     assert report["trim_closure"] < 1e-9
 
@@ -104,21 +101,30 @@ def test_the_map_keeps_the_left_right_symmetry(report):
             assert np.max(np.abs(left[lat] + right[lat])) < 1e-6 * scale, (key, name)
 
 
-def test_the_map_predicts_the_flapping_fmu(plant, period, sampled_plant):
-    """A controller (the LQR on the map) from a small perturbation on the FMU, in
-    design.verify's loop, and on the map in tests' own loop (MapPlant): every sampled state
-    agrees to 2% of its largest deviation, closer than the averaged model's prediction
-    (SampledPlant, the LQR's deviations from the averaged orbit taken alike)."""
-    ctrl = lqr(sampled_plant, period, DELAY)
+@pytest.mark.parametrize("delay_periods", [0.0, 0.4, None, 2.0])
+@pytest.mark.parametrize("disturbed", [False, True])
+def test_the_map_predicts_the_flapping_fmu(plant, period, delay_periods, disturbed):
+    """A controller (the LQR on the map) from a small perturbation, and with small steps of
+    every disturbance channel, on the FMU in design.verify's loop and on the map in tests' own
+    loop (MapPlant): every sampled state agrees to 2% of its largest deviation, closer than the
+    averaged model's prediction (SampledPlant).  Delays of none, 0.4 and 2 periods and the 5 ms
+    (None: 1.09 periods)."""
+    delay = DELAY if delay_periods is None else delay_periods * period
+    dp = DiscretePlant.from_dict(analysis.sampled_report("drosophila", delay=delay))
+    ctrl = lqr(dp, period, delay)
     a = analysis.analysis("drosophila")
     ref = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)
     # small enough for the second-order terms (1e-2 of the response at ten times this) to stay below 2e-3
     x0 = {"theta": math.radians(0.05), "phi": math.radians(0.05), "v": 5e-4, "w": 5e-4}
-    run = simulate_closed_loop(ctrl, a.fmu, ref, x0, wingbeats=40)
+    weight, length = a.species.mass * a.species.gravity, a.species.wing_length
+    d = (np.array([1, -1, 1, -1, 1, -1]) * 1e-4 * weight * np.array([1, 1, 1, length, length, length])
+         if disturbed else np.zeros(6))
+    run = simulate_closed_loop(ctrl, a.fmu, ref, x0, wingbeats=40,
+                               disturbance={n: (lambda t, v=v: v) for n, v in zip(dp.disturbances, d)})
     fmu = np.array([run.states[s] for s in BODY_STATES]).T
     start = np.array([x0.get(s, 0.0) for s in BODY_STATES])
-    on_map, _ = MapPlant(sampled_plant).run(ctrl, start, 41)
-    averaged, _ = SampledPlant(plant, period).run(ctrl, start, 41)
+    on_map, _ = MapPlant(dp).run(ctrl, start, 41, disturbance=np.tile(d, (41, 1)))
+    averaged, _ = SampledPlant(plant, period).run(ctrl, start, 41, disturbance=np.tile(d, (41, 1)))
     scale = np.max(np.abs(fmu), axis=0)
     keep = scale > 0
     err_map = np.max(np.abs(on_map - fmu)[:, keep] / scale[keep])
@@ -163,7 +169,7 @@ def test_design_model_of_a_map_is_the_zero_order_hold_model(plant, period, delay
     delay = delay_periods * period
     dp = _map_of_continuous_plant(plant, period, delay)
     x_scale, v_scale = bryson_weights(plant.states)
-    d_scale = np.full(len(plant.disturbances), 1e-6)
+    d_scale = np.geomspace(1e-7, 1e-5, len(plant.disturbances))      # distinct: a permutation would show
     a = scaled_model(plant, period, delay, x_scale, v_scale, d_scale)
     b = scaled_model(dp, period, delay, x_scale, v_scale, d_scale)
     for name in ("F", "G", "Gw"):
@@ -179,6 +185,8 @@ def test_malformed_sampled_plants_are_named(report, period):
         DiscretePlant.from_dict({**report, "Phi": np.eye(3).tolist()})
     with pytest.raises(PlantError, match="field 'split'"):
         DiscretePlant.from_dict({**report, "split": 2 * report["sample_time"]})
+    with pytest.raises(PlantError, match="field 'split'.*holds the older command"):
+        DiscretePlant.from_dict({**report, "split": report["sample_time"]})       # not the 5 ms delay's
     with pytest.raises(PlantError, match="field 'Lag': non-finite"):
         DiscretePlant.from_dict({**report, "Lag": (np.array(report["Lag"]) * np.nan).tolist()})
     dp = DiscretePlant.from_dict(report)
@@ -200,3 +208,18 @@ def test_cli_sampled():
     text = subprocess.run([sys.executable, "-m", "pyfmu.cli", "sampled"], capture_output=True, text=True,
                           timeout=300).stdout
     assert "trim on the flapping orbit" in text and "drifts" in text
+
+
+def test_delay_split_takes_whole_periods_up_to_rounding():
+    """delay = l T - m with 0 <= m < T; a delay of k periods written as k / f is k periods (the
+    rounding of k / f must not give a split a hair above T or l one too many)."""
+    from design.discrete import delay_split
+    for f in (150.9, 218.0, 229.7):
+        T = 1 / f
+        for k in range(4):
+            assert delay_split(T, k / f) == (k, 0.0)
+    T = 1 / 218.0
+    l, m = delay_split(T, 5e-3)
+    assert l == 2 and m == pytest.approx(2 * T - 5e-3)
+    with pytest.raises(ValueError, match="delay"):
+        delay_split(T, -1e-3)

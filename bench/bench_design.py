@@ -88,7 +88,6 @@ def main() -> None:
         ("lqr (sampled)", args.repeats, lambda: lqr(sampled, T, delay=delay)),
     ]
 
-    refs = {}
     wingbeats = 120
     simulated = wingbeats * T
     t_alone = min(fmu_alone(a.fmu, plant.trim_inputs, wingbeats, SUBSTEPS) for _ in range(args.repeats))
@@ -97,10 +96,7 @@ def main() -> None:
     print(f"{'design':<38} {'synthesis [s]':>14} {'verification [x real time]':>27} {'FMU alone / closed loop':>24}")
     for name, repeats, make in designs:
         t_syn, ctrl = best_of(repeats, make)
-        key = tuple(sorted(ctrl.trim_inputs.items()))
-        if key not in refs:     # the periodic orbit at the design's trim inputs
-            refs[key] = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)
-        ref = refs[key]
+        ref = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)   # at the design's trim
         t_ver, _ = best_of(repeats, lambda: simulate_closed_loop(ctrl, a.fmu, ref, SCENARIOS["pitch40"],
                                                                  wingbeats=wingbeats, name="pitch40"))
         print(f"{name:<38} {t_syn:14.3f} {simulated / t_ver:27.1f} {t_alone / t_ver:24.2f}")

@@ -8,6 +8,8 @@ FMU is set beside that of the discrete LQR designed on that model (``continuous_
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .controller import StateFeedback
@@ -26,14 +28,11 @@ def sampled(controller: StateFeedback, sample_time: float, delay: float) -> Stat
         raise ValueError("sampled: a continuous controller with internal states is not a static gain")
     if not sample_time > 0 or not delay >= 0:
         raise ValueError(f"sampled: sample_time = {sample_time} s must be > 0 and delay = {delay} s >= 0")
-    return StateFeedback(design=f"{controller.design} (continuous, sampled)", states=controller.states,
-                         virtual=controller.virtual, inputs=controller.inputs, mixer=controller.mixer.copy(),
-                         K=controller.K.copy(), F_internal=np.zeros((0, 0)), G_internal=np.zeros((0, len(controller.virtual))),
-                         sample_time=sample_time, delay=delay, trim_inputs=dict(controller.trim_inputs),
-                         trim_states=dict(controller.trim_states),
-                         certificate={"note": "continuous design run sampled with a delay it was not designed for: "
-                                              "no certificate on the sampled loop",
-                                      "continuous_certificate": controller.certificate})
+    return dataclasses.replace(controller, design=f"{controller.design} (continuous, sampled)",
+                               sample_time=sample_time, delay=delay,
+                               certificate={"note": "continuous design run sampled with a delay it was not designed for: "
+                                                    "no certificate on the sampled loop",
+                                            "continuous_certificate": controller.certificate})
 
 
 def spectral_radius_on_delayed_model(controller, plant: Plant) -> float:

@@ -81,14 +81,9 @@ class StateFeedback(_ControllerFile):
         v = -self.K @ z
         if self.virtual_limits is not None:
             v = np.clip(v, -self.virtual_limits, self.virtual_limits)
-        return v, self.advance(w, v, x_dev)
-
-    def advance(self, w: np.ndarray, v: np.ndarray, x_dev: np.ndarray) -> np.ndarray:
-        """w[k+1] from w[k], the virtual command v of sample k (as limited by virtual_limits)
-        and the measured deviation."""
         if not self.n_internal:
-            return w
-        return self.F_internal @ w + self.G_internal @ v + self.H_internal @ x_dev
+            return v, w
+        return v, self.F_internal @ w + self.G_internal @ v + self.H_internal @ x_dev
 
     def linear_form(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D): w[k+1] = A w + B x_dev, v = C w + D x_dev (the law with v substituted)."""
@@ -140,17 +135,8 @@ class StateFeedback(_ControllerFile):
             raise ControllerError(f"{origin}: field 'K_internal' has shape {Kw.shape}, expected {(len(virtual), nw)}")
         Fw = Fw.reshape(nw, nw)
         Gw = Gw.reshape(nw, len(virtual)) if nw else np.zeros((0, len(virtual)))
-        if "H_internal" in d:      # optional: files written before integral action have none
-            try:
-                Hw = np.array(need("H_internal", list), float)
-            except (ValueError, TypeError) as exc:
-                raise ControllerError(f"{origin}: field 'H_internal' is not a numeric matrix: {exc}") from None
-            if Hw.size == 0 and nw == 0:
-                Hw = np.zeros((0, len(states)))
-            if Hw.shape != (nw, len(states)):
-                raise ControllerError(f"{origin}: field 'H_internal' has shape {Hw.shape}, expected {(nw, len(states))}")
-        else:
-            Hw = np.zeros((nw, len(states)))
+        # optional: files written before integral action have none
+        Hw = _matrix(d, "H_internal", (nw, len(states)), origin) if "H_internal" in d else np.zeros((nw, len(states)))
         if mixer.shape != (len(inputs), len(virtual)):
             raise ControllerError(f"{origin}: field 'mixer' has shape {mixer.shape}, expected {(len(inputs), len(virtual))}")
         ts = d.get("sample_time")

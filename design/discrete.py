@@ -64,10 +64,18 @@ def discretize(A: np.ndarray, B: np.ndarray, sample_time: float, delay: float = 
     Phi = expm(A * T)
     E_m, Gamma_b = _integral(A, B, m_len)         # u[k-l+1] over the last m of the period
     _, I_first = _integral(A, B, T - m_len)       # u[k-l] over the first T - m
-    Gamma_a = E_m @ I_first
+    F, G = delayed_layout(Phi, E_m @ I_first, Gamma_b, l)
+    return DelayedDiscrete(F=F, G=G, n_states=n, n_inputs=m, whole_periods=l, sample_time=T, delay=delay)
+
+
+def delayed_layout(Phi: np.ndarray, Gamma_a: np.ndarray, Gamma_b: np.ndarray, l: int) -> tuple[np.ndarray, np.ndarray]:
+    """(F, G) of z[k+1] = F z[k] + G u[k], z = (x, u[k-l], ..., u[k-1]), from one period's
+    x[k+1] = Phi x[k] + Gamma_a u[k-l] + Gamma_b u[k-l+1] (l >= 1; for l = 0, F = Phi, G = Gamma_b)."""
+    n, m = Gamma_b.shape
+    if l == 0:
+        return Phi.copy(), Gamma_b.copy()
     N = n + l * m
-    F = np.zeros((N, N))
-    G = np.zeros((N, m))
+    F, G = np.zeros((N, N)), np.zeros((N, m))
     F[:n, :n] = Phi
     F[:n, n:n + m] = Gamma_a                      # u[k-l]
     if l == 1:
@@ -77,4 +85,4 @@ def discretize(A: np.ndarray, B: np.ndarray, sample_time: float, delay: float = 
     for i in range(l - 1):                        # shift register of past inputs
         F[n + i * m:n + (i + 1) * m, n + (i + 1) * m:n + (i + 2) * m] = np.eye(m)
     G[n + (l - 1) * m:, :] = np.eye(m)
-    return DelayedDiscrete(F=F, G=G, n_states=n, n_inputs=m, whole_periods=l, sample_time=T, delay=delay)
+    return F, G

@@ -22,6 +22,7 @@ import warnings
 import numpy as np
 
 from .controller import StateFeedback
+from .lmitools import solve
 from .lqr import DesignError, bryson_weights, disturbance_scale
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -30,19 +31,29 @@ from .scaled import scaled_model, to_state_feedback
 PERFORMANCE = ("x", "y", "z", "u", "v", "w", "phi", "theta", "psi")
 
 
-def hinf_norm_discrete(F, Gw, C, D=None, points=4000) -> float:
-    """max over the unit circle of sigma_max(C (zI - F)^-1 Gw + D), dense sweep (log-spaced
-    near z = 1, where slow modes peak)."""
+def peak_gain(response, grid) -> float:
+    """max over a frequency grid of sigma_max(response(f)), refined three times around the five
+    largest local maxima by a denser grid between their neighbours."""
+    grid = np.unique(grid)
+    gains = np.array([np.linalg.svd(response(f), compute_uv=False)[0] for f in grid])
+    for _ in range(3):
+        peaks = [i for i in range(len(grid)) if (i == 0 or gains[i] >= gains[i - 1])
+                 and (i == len(grid) - 1 or gains[i] >= gains[i + 1])]
+        peaks = sorted(peaks, key=lambda i: -gains[i])[:5]
+        extra = np.concatenate([np.linspace(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)], 41) for i in peaks])
+        extra_gains = np.array([np.linalg.svd(response(f), compute_uv=False)[0] for f in extra])
+        grid, order = np.unique(np.concatenate([grid, extra]), return_index=True)
+        gains = np.concatenate([gains, extra_gains])[order]
+    return float(gains.max())
+
+
+def hinf_norm_discrete(F, Gw, C, D=None, points: int = 4000) -> float:
+    """max over the unit circle of sigma_max(C (zI - F)^-1 Gw + D), z = e^{j theta}, theta
+    log-spaced from 1e-6 to pi (near z = 1, where slow modes peak) and 0, refined at the peaks."""
     n = F.shape[0]
     D = np.zeros((C.shape[0], Gw.shape[1])) if D is None else D
-    omegas = np.concatenate([np.logspace(-6, np.log10(np.pi), points), [0.0]])
-    worst = 0.0
-    I = np.eye(n)
-    for w in omegas:
-        z = np.exp(1j * w)
-        H = C @ np.linalg.solve(z * I - F, Gw) + D
-        worst = max(worst, np.linalg.svd(H, compute_uv=False)[0])
-    return float(worst)
+    grid = np.concatenate([[0.0], np.logspace(-6, np.log10(np.pi), points)])
+    return peak_gain(lambda th: C @ np.linalg.solve(np.exp(1j * th) * np.eye(n) - F, Gw) + D, grid)
 
 
 def default_disturbance_bound(mass: float, gravity: float, wing_length: float, fraction: float = 0.1) -> dict:
@@ -92,16 +103,6 @@ def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound
                      [np.zeros((p, N)), CX, np.zeros((p, q)), gamma * np.eye(p)]])
         return 0.5 * (L + L.T)
 
-    def solve(problem):
-        for name in ([solver] if solver else ["CLARABEL", "SCS"]):
-            try:
-                problem.solve(solver=name)
-            except cp.error.SolverError:
-                continue
-            if problem.status == "optimal":
-                return name
-        return None
-
     # 1. the least gamma, roughly (a fast first-order solve: within a few per cent is enough)
     gamma = cp.Variable()
     L = lmi_of(gamma)
@@ -123,7 +124,7 @@ def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound
         L = lmi_of(g)
         second = cp.Problem(cp.Maximize(t), [L >> t * np.eye(L.shape[0]), X >> t * np.eye(N),
                                              X << 1e3 * np.eye(N), t <= 1.0])
-        used = solve(second)
+        used = solve(second, solver)
         if used is not None and t.value is not None and t.value > 0:
             break
         g *= 1.1

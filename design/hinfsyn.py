@@ -52,12 +52,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controller import OutputFeedback
+from .hinf import PERFORMANCE, hinf_norm_discrete, peak_gain
 from .lqr import DesignError, bryson_weights, disturbance_scale
 from .mixer import VIRTUAL, mixer_matrix
 from .plant import Plant
 from .scaled import augment_lag, closed_loop_on_delayed_model, scaled_model
 
-PERFORMANCE = ("x", "y", "z", "u", "v", "w", "phi", "theta", "psi")   # as design.hinf
 
 # Standard deviation of each measurement (SI), per sample.  All assumed: no measured noise
 # figures for these senses are at hand.  Rates: halteres (Coriolis sensing at the wingbeat),
@@ -122,22 +122,6 @@ def lft(plant, controller, n_meas: int, n_con: int):
     return Acl, Bcl, Ccl, Dcl
 
 
-def _peak_gain(response, grid):
-    """max over a frequency grid of sigma_max(response(f)), refined three times around the five
-    largest local maxima by a denser grid between their neighbours."""
-    grid = np.unique(grid)
-    gains = np.array([np.linalg.svd(response(f), compute_uv=False)[0] for f in grid])
-    for _ in range(3):
-        peaks = [i for i in range(len(grid)) if (i == 0 or gains[i] >= gains[i - 1])
-                 and (i == len(grid) - 1 or gains[i] >= gains[i + 1])]
-        peaks = sorted(peaks, key=lambda i: -gains[i])[:5]
-        extra = np.concatenate([np.linspace(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)], 41) for i in peaks])
-        extra_gains = np.array([np.linalg.svd(response(f), compute_uv=False)[0] for f in extra])
-        grid, order = np.unique(np.concatenate([grid, extra]), return_index=True)
-        gains = np.concatenate([gains, extra_gains])[order]
-    return float(gains.max())
-
-
 def hinf_norm_continuous(A, B, C, D, points_per_decade: int = 60) -> float:
     """sup over w >= 0 of sigma_max(C (jwI - A)^-1 B + D) by a log sweep from 1e-3 of the
     slowest to 1e3 of the fastest pole (and w = 0 and the limit D), refined at the peaks."""
@@ -147,16 +131,8 @@ def hinf_norm_continuous(A, B, C, D, points_per_decade: int = 60) -> float:
     hi = math.log10(mags.max()) + 3 if mags.size else 3
     grid = np.concatenate([[0.0], np.logspace(lo, hi, int((hi - lo) * points_per_decade) + 1)])
     n = A.shape[0]
-    peak = _peak_gain(lambda w: C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D, grid)
+    peak = peak_gain(lambda w: C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D, grid)
     return max(peak, float(np.linalg.svd(D, compute_uv=False)[0]) if D.size else 0.0)
-
-
-def hinf_norm_unit_circle(F, B, C, D, points: int = 4000) -> float:
-    """max over the unit circle of sigma_max(C (zI - F)^-1 B + D), z = e^{j theta}, theta log-
-    spaced from 1e-6 to pi (and 0), refined at the peaks."""
-    n = F.shape[0]
-    grid = np.concatenate([[0.0], np.logspace(-6, math.log10(math.pi), points)])
-    return _peak_gain(lambda th: C @ np.linalg.solve(np.exp(1j * th) * np.eye(n) - F, B) + D, grid)
 
 
 def _min_singular(M) -> float:
@@ -239,7 +215,6 @@ class WeightedPlant:
     v_scale: np.ndarray
     d_scale: np.ndarray
     noise: dict
-    n_disturbances: int
     n_meas: int
     n_con: int
     delay_model: dict
@@ -320,7 +295,7 @@ def weighted_plant(plant: Plant, sample_time: float, delay: float = 0.0, disturb
                                 "discrete delayed model", "lag_time_constant": delay_lag}
     return WeightedPlant(continuous=continuous, discrete=discrete, design_plant=design_plant, measured=tuple(states),
                          performance=tuple(states[i] for i in perf), x_scale=x_scale, v_scale=v_scale, d_scale=d_scale,
-                         noise={s: float(noise[s]) for s in states}, n_disturbances=q, n_meas=p, n_con=m,
+                         noise={s: float(noise[s]) for s in states}, n_meas=p, n_con=m,
                          delay_model=delay_model)
 
 
@@ -356,7 +331,7 @@ def hinfsyn(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bo
         trim_states={k: v for k, v in plant.trim_states.items() if k in wp.measured})
     closed = np.linalg.eigvals(closed_loop_on_delayed_model(ctrl, wp.design_plant, wp.x_scale, wp.v_scale))
     rho = float(np.max(np.abs(closed)))
-    achieved_discrete = None if wp.discrete is None else hinf_norm_unit_circle(*lft(wp.discrete, Kd, p, m))
+    achieved_discrete = None if wp.discrete is None else hinf_norm_discrete(*lft(wp.discrete, Kd, p, m))
     failures = []
     if not weighted_max_re < 0:
         failures.append(f"weighted closed loop not stable (max Re {weighted_max_re:.3g})")

@@ -18,11 +18,11 @@ DesignError naming the constraint that makes it so.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
 from .controller import StateFeedback
+from .lmitools import solve, sym
 from .lqr import DesignError, bryson_weights
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -65,9 +65,6 @@ def lmi_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0, dec
     W = cp.Variable((m, N))
     t = cp.Variable()
 
-    def sym(M):
-        return 0.5 * (M + M.T)
-
     FX = F @ X + G @ W
     pole = sym(cp.bmat([[rho * X, FX], [FX.T, rho * X]]))
     limits = [sym(cp.bmat([[np.ones((1, 1)), W[i:i + 1, :]], [W[i:i + 1, :].T, X]])) for i in range(m)]
@@ -87,17 +84,8 @@ def lmi_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0, dec
         sin_a.value, cos_a.value = math.sin(a), math.cos(a)
 
     def feasible(constraints):
-        problem = cp.Problem(cp.Maximize(t), constraints)
-        for name in ([solver] if solver else ["CLARABEL", "SCS"]):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                try:
-                    problem.solve(solver=name)
-                except cp.error.SolverError:
-                    continue
-            if problem.status == "optimal" and t.value is not None and t.value > 0:
-                return name
-        return None
+        used = solve(cp.Problem(cp.Maximize(t), constraints), solver)
+        return used if used is not None and t.value is not None and t.value > 0 else None
 
     def damping_of(K_s):
         """The least damping ratio of the closed-loop modes (z = 0: infinitely damped)."""

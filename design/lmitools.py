@@ -27,6 +27,10 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 COUPLING_TOLERANCE = 1e-8
+# Clarabel to 1e-7 for the block LMIs of the robust and peak designs: at its default 1e-8 it
+# stalls at optimal_inaccurate on the larger blocks (and the heave block sometimes goes to the
+# much slower SCS); every solution is certified on the numbers afterwards
+CLARABEL_1E7 = {"CLARABEL": {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}}
 
 
 @dataclass
@@ -91,16 +95,6 @@ def solve(problem, solver: str | None = None, fallback=True, options: dict | Non
 
 def sym(M):
     return 0.5 * (M + M.T)
-
-
-def block_diagonal(blocks: list[Block], parts: list[np.ndarray], N: int, cols: str = "states",
-                   rows: str = "states", shape: tuple[int, int] | None = None) -> np.ndarray:
-    """Assemble per-block matrices into the full one (rows and columns indexed by the blocks'
-    states or inputs)."""
-    out = np.zeros(shape or (N, N))
-    for b, P in zip(blocks, parts):
-        out[np.ix_(getattr(b, rows), getattr(b, cols))] = P
-    return out
 
 
 def sqrtm_psd(X: np.ndarray) -> np.ndarray:

@@ -51,7 +51,7 @@ import math
 import numpy as np
 
 from .controller import StateFeedback
-from .lmitools import coupling_gain, decoupled_blocks, solve, sym
+from .lmitools import CLARABEL_1E7, coupling_gain, decoupled_blocks, solve, sym
 from .lqr import DesignError, bryson_weights, disturbance_scale
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -65,9 +65,7 @@ LEVEL_MARGIN = 1e-6        # the certified level is (sum mu / alpha) (1 + this):
 ALPHA_GRID = tuple(np.geomspace(0.005, 0.5, 7))
 GOLDEN_STEPS = 8
 TRACE_WEIGHT = 1e-6
-# Clarabel to 1e-7 (at its default 1e-8 it stalls at optimal_inaccurate on the larger blocks);
-# every solution is certified on the numbers afterwards (``certify_invariance``)
-SOLVER_OPTIONS = {"CLARABEL": {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}}
+SOLVER_OPTIONS = CLARABEL_1E7          # certified on the numbers afterwards (``certify_invariance``)
 
 
 def certify_invariance(A: np.ndarray, Gw: np.ndarray, X: np.ndarray, alpha: float, mu: np.ndarray):

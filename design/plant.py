@@ -149,6 +149,3 @@ class DiscretePlant:
             raise PlantError(f"{origin}: field {exc} missing") from None
         except (TypeError, ValueError) as exc:
             raise PlantError(f"{origin}: {exc}") from None
-
-    def index(self, names) -> list[int]:
-        return [self.states.index(n) for n in names]

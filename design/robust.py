@@ -67,7 +67,7 @@ import numpy as np
 
 from .controller import StateFeedback
 from .lmi import DEFAULT_PERTURBATIONS
-from .lmitools import COUPLING_TOLERANCE, Block, coupling_gain, decoupled_blocks, solve, sqrtm_psd, sym
+from .lmitools import CLARABEL_1E7, COUPLING_TOLERANCE, Block, coupling_gain, decoupled_blocks, solve, sqrtm_psd, sym
 from .lqr import DesignError, bryson_weights
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -85,9 +85,7 @@ DEFAULT_DECAY_RATE = 20.0
 MARGIN_CAP = 1e3          # X <= MARGIN_CAP I (scaled units)
 FEASIBLE_MARGIN = 1e-6    # a margin t below this counts as infeasible
 CUTTING_ROUNDS = 3
-# Clarabel to 1e-7 (at its default 1e-8 the small heave block sometimes ends optimal_inaccurate
-# and goes to the much slower SCS); the certificate is checked on the numbers anyway
-SOLVER_OPTIONS = {"CLARABEL": {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}}
+SOLVER_OPTIONS = CLARABEL_1E7          # the certificate is checked on the numbers anyway
 
 
 @dataclasses.dataclass

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controller import StateFeedback
-from .discrete import discretize
+from .discrete import delayed_layout, discretize
 from .mixer import VIRTUAL, mixer_matrix
 from .plant import DiscretePlant, Plant
 
@@ -101,25 +101,13 @@ def scaled_discrete_model(plant: DiscretePlant, sample_time: float, delay: float
 
     def lag(Ml):
         return np.linalg.solve(Sv, Mp @ Ml @ M @ Sv)
-    nl = n + m                 # the plant state of ``design.discrete``: (x, lag)
+    # the plant state of ``design.discrete`` is (x, lag)
     F0 = np.block([[np.linalg.solve(Sx, plant.Phi @ Sx), body(plant.Phi_lag)], [np.zeros((m, n)), lag(plant.Lag)]])
     first = np.vstack([body(plant.Gamma_first), lag(plant.Lag_first)])
     second = np.vstack([body(plant.Gamma_second), lag(plant.Lag_second)])
-    l = plant.whole_periods
-    N = nl + l * m
-    F, G = np.zeros((N, N)), np.zeros((N, m))
-    F[:nl, :nl] = F0
-    if l == 0:                 # u[k] over the whole period (split 0), or only the first part
-        G[:nl] = second + (first if plant.split > 0 else 0)
-    else:
-        F[:nl, nl:nl + m] = first                     # u[k-l]
-        if l == 1:
-            G[:nl] = second                           # u[k-l+1] = u[k]
-        else:
-            F[:nl, nl + m:nl + 2 * m] = second        # u[k-l+1]
-        for i in range(l - 1):                        # shift register of past commands
-            F[nl + i * m:nl + (i + 1) * m, nl + (i + 1) * m:nl + (i + 2) * m] = np.eye(m)
-        G[nl + (l - 1) * m:] = np.eye(m)
+    # l = 0: u[k] over the whole period (split 0: Gamma_first acts for no time)
+    F, G = delayed_layout(F0, first, second, plant.whole_periods)
+    N = F.shape[0]
     Gw = None
     if d_scale is not None:
         Gw = np.zeros((N, len(plant.disturbances)))

@@ -15,13 +15,12 @@ from pathlib import Path
 import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
-from pyfmu.simulate import model_description, unzipped
+from pyfmu.simulate import BODY_STATES, model_description, set_value, unzipped
 
 from .controller import OutputFeedback, StateFeedback
 from .mixer import clip, limits_of
 
 SUBSTEPS = 16
-BODY_STATES = ("x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r")
 SCENARIOS = {
     "pitch40": {"theta": math.radians(40)},
     "roll100": {"phi": math.radians(100)},
@@ -150,16 +149,11 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
         start = {**{s: reference.get(s, 0.0) for s in states}, **{k: reference.get(k, 0.0) + v for k, v in perturbation.items()}}
         slave.setReal([vr[k] for k in controller.trim_inputs], list(controller.trim_inputs.values()))
         slave.setReal([vr[k] for k in start], list(start.values()))
-        types = {v.name: v.type for v in md.modelVariables}
         for pname, value in (parameters or {}).items():
-            if pname not in types:
-                raise ValueError(f"parameters: the FMU has no variable '{pname}'")
-            if types[pname] == "Boolean":
-                slave.setBoolean([vr[pname]], [bool(value)])
-            elif types[pname] == "Integer":
-                slave.setInteger([vr[pname]], [int(value)])
-            else:
-                slave.setReal([vr[pname]], [float(value)])
+            try:
+                set_value(slave, md, pname, value)
+            except ValueError as exc:
+                raise ValueError(f"parameters: {exc}") from None
         slave.exitInitializationMode()
         w = np.zeros(controller.n_internal)            # the controller's internal states
         pending = []                                   # (time when due [s], FMU inputs)
@@ -210,7 +204,7 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
             s: {"peak": float(np.max(np.abs(run.states[s])) * (math.degrees(1) if s in ("phi", "theta", "psi") else 1)),
                 "final_mean": float(np.mean(run.states[s][tail]) * (math.degrees(1) if s in ("phi", "theta", "psi") else 1)),
                 "unit": "deg" if s in ("phi", "theta", "psi") else ("m/s" if s in ("u", "v", "w") else "m")}
-            for s in ("phi", "theta", "psi", "u", "v", "w", "x", "y", "z") if s in run.states}
+            for s in ("phi", "theta", "psi", "u", "v", "w", "x", "y", "z")}
     return run
 
 

@@ -14,7 +14,7 @@ from typing import Mapping
 import numpy as np
 from fmpy.fmi2 import FMU2Model
 
-from .simulate import BODY_STATES, model_description, unzipped
+from .simulate import BODY_STATES, model_description, set_value, unzipped
 
 COMMANDS = ("frequency", "stroke_amplitude_left", "stroke_amplitude_right", "stroke_offset_left",
             "stroke_offset_right", "aoa_down_left", "aoa_down_right", "aoa_up_left", "aoa_up_right")
@@ -58,7 +58,6 @@ class AveragedModel:
         self.fmu_path = Path(fmu)
         self.md = model_description(fmu)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
         self.start = {v.name: v.start for v in self.md.modelVariables}
         self.state_names = [d.variable.derivative.name for d in self.md.derivatives]
         self.n_phase = int(n_phase)
@@ -77,13 +76,7 @@ class AveragedModel:
         self.parameters["frequency"] = self.get("frequency")
 
     def _set(self, name, value):
-        t = self.types[name]
-        if t == "Real":
-            self._fmu.setReal([self.vr[name]], [float(value)])
-        elif t == "Integer":
-            self._fmu.setInteger([self.vr[name]], [int(value)])
-        else:
-            self._fmu.setBoolean([self.vr[name]], [bool(value)])
+        set_value(self._fmu, self.md, name, value)
 
     def get(self, name: str) -> float:
         return self._fmu.getReal([self.vr[name]])[0]
@@ -143,14 +136,9 @@ class AveragedModel:
             out[k] = self._fmu.getReal(vrs)
         return out
 
-    def rhs(self, body: Mapping[str, float] | np.ndarray, commands: Mapping[str, float],
-            disturbances: Mapping[str, float] | None = None) -> np.ndarray:
-        """Stroke-averaged d/dt of the 12 body states (x..r, Euler-angle rates) [SI].
-
-        body          the 12 body states (dict by name or array in BODY_STATES order)
-        commands      the 9 kinematic commands, held (filters settled at them)
-        disturbances  dist_force_* [N], dist_torque_* [N m]
-        """
+    def _mean_derivatives(self, body, commands, disturbances=None) -> tuple[np.ndarray, np.ndarray]:
+        """The FMU's state derivatives averaged over n_phase wing phases at held body states and
+        commands, and the attitude quaternion."""
         x, quat = self._state_vector(body, commands, disturbances)
         phase_index = self._index["wing_phase"]
         nx = len(x)
@@ -163,7 +151,25 @@ class AveragedModel:
             self._fmu.setContinuousStates(xp, nx)
             self._fmu.getDerivatives(dxp, nx)
             total += dx
-        mean = total / self.n_phase
+        return total / self.n_phase, quat
+
+    def aero_loads(self, body: Mapping[str, float] | np.ndarray, commands: Mapping[str, float]) -> np.ndarray:
+        """Stroke-averaged aerodynamic force [N] and torque about the CG [N m], body axes, at
+        held body states and commands: the means of the FMU's d(aero_impulse_*)/dt and
+        d(aero_angular_impulse_*)/dt, which are the loads themselves."""
+        mean, _ = self._mean_derivatives(body, commands)
+        return np.array([mean[self._index[f"aero_{kind}_{a}"]] for kind in ("impulse", "angular_impulse")
+                         for a in "xyz"])
+
+    def rhs(self, body: Mapping[str, float] | np.ndarray, commands: Mapping[str, float],
+            disturbances: Mapping[str, float] | None = None) -> np.ndarray:
+        """Stroke-averaged d/dt of the 12 body states (x..r, Euler-angle rates) [SI].
+
+        body          the 12 body states (dict by name or array in BODY_STATES order)
+        commands      the 9 kinematic commands, held (filters settled at them)
+        disturbances  dist_force_* [N], dist_torque_* [N m]
+        """
+        mean, quat = self._mean_derivatives(body, commands, disturbances)
         out = np.array([mean[self._index[n]] for n in ("x", "y", "z", "u", "v", "w")] + [0, 0, 0]
                        + [mean[self._index[n]] for n in ("p", "q", "r")])
         qi = [self._index[n] for n in ("quat_w", "quat_x", "quat_y", "quat_z")]

@@ -351,6 +351,8 @@ def cmd_design(args) -> int:
     ts = None if args.continuous else (args.sample_time or 1.0 / f)
     if args.integral and args.method != "lqr":
         raise ValueError(f"--integral is for lqr, not {args.method}")
+    if ts is None and args.method != "lqr":
+        raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
     model = args.model or ("sampled" if args.method == "peak" else "averaged")
     if model == "sampled":
         if args.method in ("hinfsyn", "robust") or ts is None:
@@ -364,32 +366,22 @@ def cmd_design(args) -> int:
                    integral=tuple(s.strip() for s in args.integral.split(",")) if args.integral else ())
     elif args.method == "hinfsyn":
         from design.hinfsyn import DEFAULT_EFFORT as HINFSYN_EFFORT, hinfsyn
-        if ts is None:
-            raise ValueError("hinfsyn: the delivered design is discrete; drop --continuous")
         ctrl = hinfsyn(plant, ts, delay=args.delay,
                        disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction),
                        effort=HINFSYN_EFFORT if args.effort is None else args.effort)
     elif args.method == "robust":
         from design.robust import robust_pole_placement
-        if ts is None:
-            raise ValueError("robust: the delivered design is discrete; drop --continuous")
         ctrl = robust_pole_placement(plant, ts, delay=args.delay, decay_rate=args.decay_rate,
                                      uncertainty=args.uncertainty, input_limits=args.input_limits)
     elif args.method == "peak":
         from design.peak import peak_bound
-        if ts is None:
-            raise ValueError("peak: the delivered design is discrete; drop --continuous")
         ctrl = peak_bound(plant, ts, delay=args.delay,
                           disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction))
     elif args.method == "lmi":
         from design.lmi import lmi_pole_placement
-        if ts is None:
-            raise ValueError("lmi: the delivered design is discrete; drop --continuous")
         ctrl = lmi_pole_placement(plant, ts, delay=args.delay, decay_rate=args.decay_rate,
                                   damping_ratio=args.damping_ratio)
     else:
-        if ts is None:
-            raise ValueError("hinf: the delivered design is discrete; drop --continuous")
         bound = analysis.disturbance_bound(args.species, args.disturbance_fraction)
         ctrl = hinf(plant, ts, delay=args.delay, disturbance_bound=bound,
                     effort=HINF_EFFORT if args.effort is None else args.effort)
@@ -549,7 +541,9 @@ def make_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("design", help="synthesize a controller on the linear hover model")
     d.add_argument("method", choices=("lqr", "hinf", "lmi", "hinfsyn", "robust", "peak"),
-                   help="LQR, H-infinity state feedback by LMI, or LMI pole placement with input limits")
+                   help="LQR; H-infinity state feedback by LMI (hinf) or output feedback (hinfsyn); LMI pole placement "
+                        "with input limits (lmi); robust pole placement over a polytope (robust); the invariant "
+                        "ellipsoid of a peak-bounded disturbance (peak)")
     d.add_argument("--species", default="drosophila")
     d.add_argument("--sample-time", type=float, help="controller period [s] (default one wingbeat)")
     d.add_argument("--delay", type=float, default=5e-3, help="sensing-plus-actuation delay [s] (default 5 ms)")

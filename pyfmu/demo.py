@@ -116,14 +116,10 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
         (out / f"{name}.json").write_text(json.dumps(ctrl.to_dict() | {"species": species}, indent=2))
 
     say(f"[6/{steps}] closed loops on the flapping FMU: perturbations, the unsteady terms on, disturbances")
-    refs = {}             # the periodic orbit at each controller's trim inputs
     wingbeats = 120
     results, unsteady_runs, bound_runs, disturbed = {}, {}, {}, {}
     for name, (ctrl, _) in designs.items():
-        key = tuple(sorted(ctrl.trim_inputs.items()))
-        if key not in refs:
-            refs[key] = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)
-        ref = refs[key]
+        ref = orbit_reference(a.fmu, ctrl.trim_inputs, a.species.wing_length)    # at each design's trim
         runs, t0 = [], time.perf_counter()
         for scenario, perturbation in SCENARIOS.items():
             runs.append(simulate_closed_loop(ctrl, a.fmu, ref, perturbation, wingbeats=wingbeats, name=scenario))

@@ -8,6 +8,8 @@ eigenvalues of the averaged linear model (averaging theory: equal to leading ord
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -16,7 +18,7 @@ import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
 from .averaged import COMMANDS, DISTURBANCES
-from .simulate import BODY_STATES, model_description, unzipped
+from .simulate import BODY_STATES, model_description, set_value, unzipped
 
 # Position and heading do not feed back into the dynamics: the map acts on these.
 ORBIT_STATES = ("u", "v", "w", "phi", "theta", "p", "q", "r")
@@ -37,7 +39,7 @@ class WingbeatMap:
                  parameters: Mapping[str, float] | None = None):
         md = model_description(fmu)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.types = {v.name: v.type for v in md.modelVariables}
+        self.md = md
         self.inputs = dict(inputs)
         self.parameters = dict(parameters or {})
         unknown = [n for n in list(self.inputs) + list(self.parameters) if n not in self.vr]
@@ -61,12 +63,7 @@ class WingbeatMap:
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         for name, value in self.parameters.items():
-            if self.types[name] == "Boolean":
-                fmu.setBoolean([vr[name]], [bool(value)])
-            elif self.types[name] == "Integer":
-                fmu.setInteger([vr[name]], [int(value)])
-            else:
-                fmu.setReal([vr[name]], [float(value)])
+            set_value(fmu, self.md, name, value)
         fmu.setInteger([vr["steps_per_wingbeat"]], [self.steps])
         start = {**self.inputs, **dict(zip(KINEMATIC, f)), **dict(zip(BODY_STATES, x))}
         fmu.setReal([vr[n] for n in start], [float(v) for v in start.values()])
@@ -110,9 +107,12 @@ class FloquetResult:
     runs: int                              # FMU runs of one wingbeat used
 
 
-def _scales(length: float, f: float) -> np.ndarray:
-    """Natural scales of the orbit states: R f for velocities, 0.01 rad, f/10 for rates."""
-    return np.array([length * f] * 3 + [1e-2] * 2 + [0.1 * f] * 3)
+def state_scales(length: float, f: float, names=BODY_STATES) -> np.ndarray:
+    """Natural scales of the named body states: R for positions, R f for velocities, 0.01 rad,
+    f/10 for rates (R the wing length [m], f the wingbeat frequency [Hz])."""
+    scale = {**dict.fromkeys(("x", "y", "z"), length), **dict.fromkeys(("u", "v", "w"), length * f),
+             **dict.fromkeys(("phi", "theta", "psi"), 1e-2), **dict.fromkeys(("p", "q", "r"), 0.1 * f)}
+    return np.array([scale[n] for n in names])
 
 
 def monodromy(step: WingbeatMap, x: np.ndarray, scales: np.ndarray, rel_step: float = 1e-5) -> np.ndarray:
@@ -132,11 +132,26 @@ def floquet(fmu: str | Path, trim_inputs: Mapping[str, float], wing_length: floa
 
     trim_inputs  FMU inputs of the trim (``pyfmu.hover.trim(...).inputs``)
     wing_length  [m], for the state scales
+    Computed once per FMU file version and arguments (the verification, the reports and the
+    demo ask for the same orbits many times); each call gets its own copy.
     """
+    p = Path(fmu)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: FMU not found (build it with `hoverfmu build`)")
+    res = _floquet(str(p.resolve()), p.stat().st_mtime, tuple(sorted(trim_inputs.items())), float(wing_length),
+                   int(steps_per_wingbeat), int(max_newton), float(tol))
+    return dataclasses.replace(res, orbit_start=dict(res.orbit_start), monodromy=res.monodromy.copy(),
+                               multipliers=res.multipliers.copy(), exponents=res.exponents.copy())
+
+
+@functools.lru_cache(maxsize=32)
+def _floquet(fmu: str, mtime: float, inputs: tuple, wing_length: float, steps_per_wingbeat: int, max_newton: int,
+             tol: float) -> FloquetResult:
+    trim_inputs = dict(inputs)
     step = WingbeatMap(fmu, trim_inputs, steps_per_wingbeat)
     try:
         f = trim_inputs["frequency"]
-        scales = _scales(wing_length, f)
+        scales = state_scales(wing_length, f, ORBIT_STATES)
         x = np.zeros(len(ORBIT_STATES))
         M = None
         for _ in range(max_newton):

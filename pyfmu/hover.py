@@ -36,7 +36,10 @@ class Trim:
     free: tuple[str, ...]                # the kinematic variables that were solved for
 
 
-def _symmetric(weight_value: float, offset: float, base: Mapping[str, float], weight_by: str) -> dict[str, float]:
+def symmetric_commands(weight_value: float, offset: float, base: Mapping[str, float],
+                       weight_by: str) -> dict[str, float]:
+    """The commands of base with both wings at weight_value (amplitude, or AoA of both
+    half-strokes with weight_by="aoa") and both stroke offsets at offset [rad]."""
     cmd = dict(base)
     for side in ("left", "right"):
         if weight_by == "aoa":
@@ -73,7 +76,7 @@ def trim(model: AveragedModel, commands: Mapping[str, float] | None = None, weig
     scale = np.array([g, g, g, g / length, g / length, g / length])
 
     def balance(x):
-        f = model.rhs(rest, _symmetric(x[0], x[1], base, weight_by))
+        f = model.rhs(rest, symmetric_commands(x[0], x[1], base, weight_by))
         return f[3:6], f[9:12]
 
     def residual(x):
@@ -99,7 +102,7 @@ def trim(model: AveragedModel, commands: Mapping[str, float] | None = None, weig
             f"pitch acceleration of {ang[1]:+.4g} rad/s2"
             + (f"; the {' and '.join(at)} limit binds" if at else
                "; the lift cannot reach the weight (try the other trim variable, or a higher frequency)"))
-    return Trim(inputs=_symmetric(sol.x[0], sol.x[1], base, weight_by), states=dict.fromkeys(BODY_STATES, 0.0),
+    return Trim(inputs=symmetric_commands(sol.x[0], sol.x[1], base, weight_by), states=dict.fromkeys(BODY_STATES, 0.0),
                 residuals=res, free=(label, "stroke offset (both wings)"))
 
 

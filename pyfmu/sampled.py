@@ -40,17 +40,12 @@ import numpy as np
 from design.discrete import delay_split
 
 from .averaged import DISTURBANCES
-from .floquet import KINEMATIC, ORBIT_STATES, WingbeatMap
-from .hover import _symmetric
+from .floquet import KINEMATIC, ORBIT_STATES, WingbeatMap, state_scales
+from .hover import symmetric_commands
 from .simulate import BODY_STATES, model_description
 
 class SampledError(RuntimeError):
     """No trim or no linear model of the sampled hover; the message says why."""
-
-
-def _state_scales(length: float, f: float) -> np.ndarray:
-    """Natural scales of BODY_STATES: R for positions, R f for velocities, 0.01 rad, f/10 for rates."""
-    return np.array([length] * 3 + [length * f] * 3 + [1e-2] * 3 + [0.1 * f] * 3)
 
 
 @dataclass
@@ -73,7 +68,7 @@ def sampled_trim(fmu: str | Path, averaged_inputs: Mapping[str, float], wing_len
     off0 = 0.5 * (base["stroke_offset_left"] + base["stroke_offset_right"])
     mapper = WingbeatMap(fmu, base, steps_per_wingbeat, parameters)
     T = mapper.period
-    scales = _state_scales(wing_length, 1 / T)
+    scales = state_scales(wing_length, 1 / T)
     orbit = [BODY_STATES.index(s) for s in ORBIT_STATES]
     moved = [BODY_STATES.index(s) for s in ("x", "z")]
     zero_d = np.zeros(len(DISTURBANCES))
@@ -81,7 +76,7 @@ def sampled_trim(fmu: str | Path, averaged_inputs: Mapping[str, float], wing_len
     def residual(y):
         x = np.zeros(len(BODY_STATES))
         x[orbit] = y[:len(orbit)] * scales[orbit]
-        cmd = _symmetric(y[-2], y[-1], base, "amplitude")
+        cmd = symmetric_commands(y[-2], y[-1], base, "amplitude")
         u = np.array([cmd[n] for n in KINEMATIC])
         x1, _ = mapper.advance(x, u, u, u, T, zero_d, T)
         return np.concatenate([(x1 - x)[orbit] / scales[orbit], x1[moved] / scales[moved]])
@@ -110,7 +105,7 @@ def sampled_trim(fmu: str | Path, averaged_inputs: Mapping[str, float], wing_len
         mapper.close()
     states = dict.fromkeys(BODY_STATES, 0.0)
     states.update(zip(ORBIT_STATES, (y[:len(orbit)] * scales[orbit]).tolist()))
-    return SampledTrim(inputs=_symmetric(y[-2], y[-1], base, "amplitude"), states=states,
+    return SampledTrim(inputs=symmetric_commands(y[-2], y[-1], base, "amplitude"), states=states,
                        closure=float(np.max(np.abs(r))), averaged_inputs=base, iterations=it)
 
 
@@ -179,7 +174,7 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
         u0 = np.array([trim.inputs[n] for n in KINEMATIC])
         d0 = np.zeros(len(DISTURBANCES))
         weight = mass * gravity
-        parts = [("x", x0, 1e-5 * _state_scales(wing_length, freq)), ("f", u0, np.full(len(u0), 1e-5)),
+        parts = [("x", x0, 1e-5 * state_scales(wing_length, freq)), ("f", u0, np.full(len(u0), 1e-5)),
                  ("a", u0, np.full(len(u0), 1e-5)), ("b", u0, np.full(len(u0), 1e-5)),
                  ("d", d0, 1e-5 * weight * np.array([1, 1, 1, wing_length, wing_length, wing_length]))]
         columns = {}
@@ -196,16 +191,13 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
                 cols_x.append((out[0][0] - out[1][0]) / (2 * h))
                 cols_f.append((out[0][1] - out[1][1]) / (2 * h))
             columns[key] = (np.array(cols_x).T, np.array(cols_f).T)
-        x1, _ = mapper.advance(x0, u0, u0, u0, split, d0, T)
         runs = mapper.runs
     finally:
         mapper.close()
-    drift = np.abs(x1 - x0) / _state_scales(wing_length, freq)
     if not np.all(np.isfinite([c for pair in columns.values() for m in pair for c in m.ravel()])):
         raise SampledError("sampled linear model: non-finite differences (the FMU runs diverged)")
     return SampledLinearModel(Phi=columns["x"][0], Phi_lag=columns["f"][0], Gamma_first=columns["a"][0],
                               Gamma_second=columns["b"][0], Gamma_w=columns["d"][0], Lag=columns["f"][1],
                               Lag_first=columns["a"][1], Lag_second=columns["b"][1], sample_time=T,
                               delay=float(delay), split=split, trim=trim, runs=runs,
-                              info={"whole_periods": l, "input_time_constant": filter_tau,
-                                    "trim_drift": float(drift.max())})
+                              info={"whole_periods": l, "input_time_constant": filter_tau})

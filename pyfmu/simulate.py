@@ -51,6 +51,20 @@ def unzipped(fmu: str | Path) -> str:
     return _extracted(str(p.resolve()), p.stat().st_mtime)
 
 
+def set_value(instance, md, name: str, value) -> None:
+    """Set one variable of an FMPy FMU2Slave/FMU2Model instance by its type in the model
+    description md (Real, Integer or Boolean); an unknown name raises ValueError naming it."""
+    var = next((v for v in md.modelVariables if v.name == name), None)
+    if var is None:
+        raise ValueError(f"the FMU has no variable '{name}'")
+    if var.type == "Boolean":
+        instance.setBoolean([var.valueReference], [bool(value)])
+    elif var.type == "Integer":
+        instance.setInteger([var.valueReference], [int(value)])
+    else:
+        instance.setReal([var.valueReference], [float(value)])
+
+
 def model_description(fmu: str | Path):
     p = Path(fmu)
     if not p.is_file():

@@ -15,7 +15,6 @@ from typing import Mapping
 import numpy as np
 
 from .averaged import AveragedModel
-from .hover import inertia_matrix
 
 TERMS = ("rotational_circulation", "added_mass", "wake_capture")
 LOAD_NAMES = ("dist_force_x", "dist_force_y", "dist_force_z", "dist_torque_x", "dist_torque_y", "dist_torque_z")
@@ -51,23 +50,15 @@ def envelope(trim_inputs: Mapping[str, float]) -> list[tuple[str, dict, dict]]:
     return points
 
 
-def _loads(model: AveragedModel, body: Mapping[str, float], commands: Mapping[str, float]) -> np.ndarray:
-    """Stroke-averaged aerodynamic force [N] and torque [N m] (body axes) at a held state, from
-    the averaged accelerations: the gravity and inertial terms are the same in both models and
-    cancel in differences, so F = m du/dt and M = J dw/dt suffice for them."""
-    rhs = model.rhs(body, commands)
-    return np.concatenate([model.parameters["mass"] * rhs[3:6], inertia_matrix(model) @ rhs[9:12]])
-
-
 def envelope_loads(fmu: str | Path, trim_inputs: Mapping[str, float], terms=(),
                    parameters: Mapping[str, float] | None = None) -> np.ndarray:
-    """The loads of :func:`_loads` at every envelope point (rows, in envelope order) with the
-    given unsteady terms on [N, N m]."""
+    """The stroke-averaged aerodynamic loads (``AveragedModel.aero_loads``) at every envelope
+    point (rows, in envelope order) with the given unsteady terms on [N, N m]."""
     unknown = [t for t in terms if t not in TERMS]
     if unknown:
         raise ValueError(f"unknown unsteady term(s) {unknown}; known: {', '.join(TERMS)}")
     with AveragedModel(fmu, {**{t: True for t in terms}, **(parameters or {})}) as model:
-        return np.array([_loads(model, body, commands) for _, body, commands in envelope(trim_inputs)])
+        return np.array([model.aero_loads(body, commands) for _, body, commands in envelope(trim_inputs)])
 
 
 def load_differences(fmu: str | Path, trim_inputs: Mapping[str, float], terms=TERMS,
@@ -94,7 +85,7 @@ def counter_torque_slopes(fmu: str | Path, trim_inputs: Mapping[str, float], ter
     with AveragedModel(fmu, {**{t: True for t in terms}, **(parameters or {})}) as model:
         out = {}
         for axis, k in (("p", 3), ("q", 4), ("r", 5)):
-            plus = _loads(model, {axis: rate}, trim_inputs)[k]
-            minus = _loads(model, {axis: -rate}, trim_inputs)[k]
+            plus = model.aero_loads({axis: rate}, trim_inputs)[k]
+            minus = model.aero_loads({axis: -rate}, trim_inputs)[k]
             out[{"p": "L_p", "q": "M_q", "r": "N_r"}[axis]] = float((plus - minus) / (2 * rate))
         return out

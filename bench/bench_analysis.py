@@ -32,7 +32,10 @@ def main() -> None:
             return tr, linearize(model, tr), model.n_phase
 
     t_lin, (tr, lin, n_phase) = best_of(3, trim_and_linearize)
-    t_flo, fl = best_of(3, lambda: floquet(fmu, tr.inputs, sp.wing_length))
+    def floquet_anew():          # floquet() keeps its results: time the computation, not the cache
+        floquet.cache_clear()
+        return floquet(fmu, tr.inputs, sp.wing_length)
+    t_flo, fl = best_of(3, floquet_anew)
     rows = [("trim + linearization (A 12x12, B 12x9, Bw 12x6)", t_lin, 2.0,
              f"{n_phase} phases per average"),
             ("Floquet: periodic orbit + monodromy 8x8", t_flo, 10.0, f"{fl.runs} one-wingbeat FMU runs")]

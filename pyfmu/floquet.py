@@ -133,7 +133,8 @@ def floquet(fmu: str | Path, trim_inputs: Mapping[str, float], wing_length: floa
     trim_inputs  FMU inputs of the trim (``pyfmu.hover.trim(...).inputs``)
     wing_length  [m], for the state scales
     Computed once per FMU file version and arguments (the verification, the reports and the
-    demo ask for the same orbits many times); each call gets its own copy.
+    demo ask for the same orbits many times); each call gets its own copy; ``floquet.cache_clear()``
+    forgets them (for timing).
     """
     p = Path(fmu)
     if not p.is_file():
@@ -170,3 +171,6 @@ def _floquet(fmu: str, mtime: float, inputs: tuple, wing_length: float, steps_pe
                              runs=step.runs)
     finally:
         step.close()
+
+
+floquet.cache_clear = _floquet.cache_clear

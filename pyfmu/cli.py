@@ -325,6 +325,31 @@ def cmd_sensitivity(args) -> int:
 
 
 def _robust_lines(cert) -> list[str]:
+    if "vertices" in cert and "family" in cert:       # the polytope of one-wingbeat maps
+        fam = cert["family"]
+        delays = ", ".join(f"{d * 1e3:.2f}" for d in fam["delay_nodes_s"])
+        blocks = "; ".join(f"{' '.join(s for s in b['states'] if '[' not in s and not s.startswith('lag_'))}: "
+                           f"{b['remainder_delta']:.3g}" for b in cert["blocks"])
+        return [f"# design model: {cert['vertices']} one-wingbeat maps of the FMU: the vertices of "
+                f"{', '.join(fam['dominant']) or 'no parameter'} (the parameters that move the map most, measured) "
+                f"at the delays {delays} ms; {cert['remainder_plants']} further plants (the other parameters' ends, "
+                "drawn plants) as " + ("constraint points" if cert["remainder_as"] == "points" else
+                                        "the norm-bounded remainder"),
+                "# ranking (spectral norm of the scaled map's change over each range): " + ", ".join(
+                    f"{r['name']} {r['effect']:.3g}" for r in fam["ranking"]),
+                f"# PROVED (LMIs, checked on the numbers): decay rate {cert['decay_rate']:g}/s (|z| < "
+                f"{cert['required_radius']:.4f}) with one Lyapunov function on the convex hull of the "
+                f"{cert['vertices']} vertex" + (f" and {cert['remainder_plants']} remainder" if cert["remainder_as"] ==
+                                                "points" else "") + " maps"
+                + ("" if cert["remainder_as"] == "points" else " enlarged by the remainder ball")
+                + f": worst contraction {cert['vertex_max_contraction']:.4f}, worst spectral radius "
+                f"{cert['vertex_max_spectral_radius']:.4f}, LMI margin {cert['lmi_min_eigenvalue']:.2e}"
+                + (f"; peak command over the invariant ellipsoid {cert['peak_command_over_ellipsoid']:.3f} of its range"
+                   if cert["input_limits"] else ""),
+                f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks};"
+                f" worst contraction at them {cert['remainder_max_contraction']:.4f}",
+                "# SAMPLED only: large perturbations, saturation, the trim offsets between plants, the rest of the "
+                "declared box -- `hoverfmu campaign`"]
     s = cert["sample"]
     return [f"# +-{cert['uncertainty']:.0%} on {', '.join(cert['groups'])}: one Lyapunov function at "
             f"{cert['constraint_points']} constraint points (vertices, centre, face centres of each block's box)",
@@ -348,9 +373,6 @@ def _peak_lines(cert) -> list[str]:
             "  " + "  ".join(f"{k} {v:.3f}" for k, v in cert["worst_case_over_bound"].items())]
 
 
-SAMPLED_METHODS_EXCLUDED = ("robust",)      # designs not (yet) made on the one-wingbeat map
-
-
 def cmd_design(args) -> int:
     from design.hinf import DEFAULT_EFFORT as HINF_EFFORT, hinf
     from design.lqr import DEFAULT_EFFORT as LQR_EFFORT, lqr
@@ -363,14 +385,29 @@ def cmd_design(args) -> int:
         raise ValueError(f"--integral is for lqr, not {args.method}")
     if ts is None and args.method != "lqr":
         raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
-    model = args.model or ("averaged" if args.method == "robust" or ts is None else "sampled")
-    if model == "sampled":
-        if args.method in SAMPLED_METHODS_EXCLUDED or ts is None:
-            raise ValueError(f"--model sampled: {'a continuous design' if ts is None else args.method} needs the "
-                             "continuous averaged model (--model averaged)")
+    model = args.model or ("averaged" if ts is None else "sampled")
+    decay_rate = args.decay_rate
+    if decay_rate is None and not (args.method == "robust" and model == "sampled"):
+        decay_rate = 20.0       # robust on the maps: the largest its vertices hold (bisection)
+    if model == "sampled" and ts is None:
+        raise ValueError("--model sampled: a continuous design needs the continuous averaged model (--model averaged)")
+    if args.method == "robust" and model == "sampled":
+        from design.robust_maps import robust_polytope
+        from pyfmu.polytope import map_family
+        if args.sample_time and abs(args.sample_time - 1.0 / f) > 1e-9 / f:
+            raise ValueError("robust: the maps of the family are one wingbeat long; drop --sample-time")
+        fam = map_family(args.species, dominant=args.dominant, delay_range=args.delay_range,
+                         nominal_delay=args.delay, remainder_samples=args.remainder_samples, seed=args.seed)
+        ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
+                               remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
+                               input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
+                               family_info=fam.summary(), remainder_as=args.remainder)
+    elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")
-    if args.method == "lqr":
+    if args.method == "robust" and model == "sampled":
+        pass
+    elif args.method == "lqr":
         ctrl = lqr(plant, ts, delay=0.0 if args.continuous else args.delay,
                    effort=LQR_EFFORT if args.effort is None else args.effort,
                    integral=tuple(s.strip() for s in args.integral.split(",")) if args.integral else ())
@@ -381,7 +418,7 @@ def cmd_design(args) -> int:
                        effort=HINFSYN_EFFORT if args.effort is None else args.effort)
     elif args.method == "robust":
         from design.robust import robust_pole_placement
-        ctrl = robust_pole_placement(plant, ts, delay=args.delay, decay_rate=args.decay_rate,
+        ctrl = robust_pole_placement(plant, ts, delay=args.delay, decay_rate=decay_rate,
                                      uncertainty=args.uncertainty, input_limits=args.input_limits)
     elif args.method == "peak":
         from design.peak import peak_bound
@@ -389,7 +426,7 @@ def cmd_design(args) -> int:
                           disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction))
     elif args.method == "lmi":
         from design.lmi import lmi_pole_placement
-        ctrl = lmi_pole_placement(plant, ts, delay=args.delay, decay_rate=args.decay_rate,
+        ctrl = lmi_pole_placement(plant, ts, delay=args.delay, decay_rate=decay_rate,
                                   damping_ratio=args.damping_ratio)
     else:
         bound = analysis.disturbance_bound(args.species, args.disturbance_fraction)
@@ -688,13 +725,29 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--effort", type=positive_float, default=None, help="control-effort weight (> 0) on the Bryson-scaled problem (default: 1 for lqr and hinfsyn, 10 for hinf)")
     d.add_argument("--integral", nargs="?", const="x,y,z", default=None, metavar="STATES",
                    help="lqr: integral action on these states, comma-separated (default when given alone: x,y,z)")
-    d.add_argument("--decay-rate", type=positive_float, default=20.0, metavar="PER_SECOND",
-                   help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20)")
+    d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
+                   help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
+                        "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection)")
+    d.add_argument("--dominant", type=int, default=3, metavar="K",
+                   help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "
+                        "move the one-wingbeat map most, measured (default 3)")
+    d.add_argument("--delay-range", type=nonnegative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range)")
+    d.add_argument("--remainder-samples", type=int, default=24, metavar="N",
+                   help="robust (sampled): plants drawn from the declared distributions for the remainder (default 24)")
+    d.add_argument("--remainder", choices=("points", "ball"), default="points",
+                   help="robust (sampled): the remainder plants as further constraint points (default) or as a "
+                        "norm-bounded ball around the polytope")
+    d.add_argument("--seed", type=int, default=0, help="robust (sampled): seed of the drawn remainder plants")
+    d.add_argument("--no-input-limits", action="store_true",
+                   help="robust (sampled): do not hold the commands within their ranges (default: held on an "
+                        "invariant ellipsoid holding 20 deg of pitch, roll and yaw, as lmi)")
     d.add_argument("--uncertainty", type=positive_float, default=0.2,
-                   help="robust: the +- fraction of each group of stability derivatives and of B (default 0.2)")
+                   help="robust --model averaged: the +- fraction of each group of stability derivatives and of B "
+                        "(default 0.2)")
     d.add_argument("--input-limits", action="store_true",
-                   help="robust: also keep the commands within their ranges on an invariant ellipsoid holding 20 deg "
-                        "of pitch, roll and yaw (as lmi)")
+                   help="robust --model averaged: also keep the commands within their ranges on an invariant "
+                        "ellipsoid holding 20 deg of pitch, roll and yaw (as lmi)")
     d.add_argument("--damping-ratio", type=damping_ratio, default=None,
                    help="lmi: also a minimum damping ratio in [0, 1) of every mode (a conic LMI region)")
     d.add_argument("--disturbance-fraction", type=positive_float, default=None,
@@ -703,7 +756,9 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--model", choices=("averaged", "sampled"), default=None,
                    help="design model: the stroke-averaged linear model, or the flapping hover sampled once per "
                         "wingbeat (trim on the flapping orbit, one-wingbeat map; `hoverfmu sampled`), for lqr, hinf, "
-                        "hinfsyn, lmi and peak (default: sampled, except robust and --continuous: averaged)")
+                        "hinfsyn, lmi, robust (a polytope of maps at the vertices of the declared box and delays) "
+                        "and peak (default: sampled, except --continuous: averaged; robust --model averaged: the "
+                        "+-20%% box of the derivatives)")
     d.add_argument("--out", metavar="FILE", help="write the controller JSON to this file")
     d.add_argument("--json", action="store_true", help="print the controller JSON")
     d.set_defaults(func=cmd_design)

@@ -424,7 +424,8 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
         return design_
     monkeypatch.setattr(design.robust, "robust_pole_placement", fake("robust", robust_controller))
     monkeypatch.setattr(design.peak, "peak_bound", fake("peak", peak_controller))
-    assert main(["design", "robust", "--decay-rate", "20", "--uncertainty", "0.2", "--input-limits"]) == 0
+    assert main(["design", "robust", "--model", "averaged", "--decay-rate", "20", "--uncertainty", "0.2",
+                 "--input-limits"]) == 0
     text = capsys.readouterr().out
     assert seen["robust"][1] == {"delay": DELAY, "decay_rate": 20.0, "uncertainty": 0.2, "input_limits": True}
     s = robust_controller.certificate["sample"]

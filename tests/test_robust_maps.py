@@ -1,0 +1,192 @@
+"""The robust design over a polytope of one-wingbeat maps at the vertices of the declared box and
+at several delays (pyfmu.polytope, design.robust_maps), against an independent oracle: the map
+at a vertex built here from the FMU (pyfmu.sampled directly, the vertex's inertias computed
+here from the species), the closed loop of the delivered controller file assembled here in SI
+from the map and the controller's own law (its linear form), and the Lyapunov inequality
+A^T P A < rho^2 P checked with the certificate's P.  A design that ignores the delay range
+fails that check at the long delay.  Few vertices (one parameter, three delays) keep it short."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from design.mixer import VIRTUAL, mixer_matrix
+from design.plant import DiscretePlant
+from design.robust_maps import padded_model, robust_polytope
+from design.scaled import scaled_discrete_model
+from design.verify import controller_reference, simulate_closed_loop
+from pyfmu import analysis, sampled
+from pyfmu.polytope import _weights, delay_nodes, map_family
+
+PARAMETER = "inertia_roll"        # the parameter that moves Drosophila's map most (measured)
+# One Lyapunov function over the roll inertia's declared range and the 5-12 ms delays holds only a
+# slow decay with the commands within their ranges (the lateral block is infeasible at 1/s); the
+# tests take a fixed rate below it and skip the bisection.
+RATE = 0.5
+
+
+@pytest.fixture(scope="module")
+def family():
+    return map_family("drosophila", dominant=1, include=(PARAMETER,), remainder_samples=1, delay_spacing=1.0)
+
+
+def _design(fam, vertices, rate=None):
+    return robust_polytope([v.plant for v in vertices], nominal=fam.nominal.plant,
+                           remainder=[(r.plant, r.weights) for r in fam.remainder] if vertices is fam.vertices else (),
+                           decay_rate=rate, input_limits=True, labels=[v.label for v in vertices],
+                           family_info=fam.summary())
+
+
+@pytest.fixture(scope="module")
+def controller(family):
+    return _design(family, family.vertices, RATE)
+
+
+@pytest.fixture(scope="module")
+def short_delay_controller(family):
+    """The same design at the same decay rate with only the nominal delay's vertices: it
+    ignores the delay range."""
+    return _design(family, [v for v in family.vertices if v.delay == family.nominal.delay], RATE)
+
+
+def vertex_plant(values: dict, delay: float) -> DiscretePlant:
+    """The one-wingbeat map of the FMU with the named species values, built here: the inertia
+    tensor in the stroke-plane frame written out from the principal inertias and the body angle."""
+    a = analysis.analysis("drosophila")
+    sp = a.species
+    v = {**sp.values, **values}
+    c, s = math.cos(v["body_angle"]), math.sin(v["body_angle"])
+    params = {"Ixx": v["inertia_roll"] * c * c + v["inertia_yaw"] * s * s, "Iyy": v["inertia_pitch"],
+              "Izz": v["inertia_roll"] * s * s + v["inertia_yaw"] * c * c,
+              "Ixz": s * c * (v["inertia_roll"] - v["inertia_yaw"])}
+    tr = sampled.sampled_trim(a.fmu, a.trim.inputs, sp.wing_length, parameters=params)
+    lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, None, delay, parameters=params)
+    return DiscretePlant.from_dict(lm.to_dict())
+
+
+def closed_loop(controller, plant: DiscretePlant) -> tuple[np.ndarray, list[str]]:
+    """The closed loop on (x, f_v, c_H, ..., c_1) in SI: x the body states, f_v = M^+ f the FMU's
+    filter states in virtual controls, c_i = v[k-i]; H the longer of the plant's whole periods of
+    delay and the controller's command memory (its internal states, which must be a shift
+    register of its own commands: checked)."""
+    T, n, m = plant.sample_time, len(plant.states), len(VIRTUAL)
+    l = math.ceil(plant.delay / T - 1e-12)
+    split = T - (l * T - plant.delay)
+    assert plant.split == pytest.approx(split if l else 0.0, abs=1e-12)
+    A_w, B_w, C_w, D_w = controller.linear_form()
+    Lc = controller.n_internal // m
+    shift = np.zeros((Lc * m, Lc * m))
+    for i in range(Lc - 1):
+        shift[i * m:(i + 1) * m, (i + 1) * m:(i + 2) * m] = np.eye(m)
+    assert np.allclose(controller.F_internal, shift) and np.allclose(controller.G_internal[-m:], np.eye(m))
+    H = max(l, Lc)
+    M = mixer_matrix(plant.inputs)
+    Mp = np.linalg.pinv(M)
+    N = n + m + H * m
+    A = np.zeros((N, N))
+
+    def c(i):                       # columns of c_i, i = 1..H
+        return slice(n + m + (H - i) * m, n + m + (H - i + 1) * m)
+    v_row = np.zeros((m, N))        # v[k] = C_w w + D_w x, w = (c_Lc, ..., c_1)
+    v_row[:, :n] = D_w
+    for i in range(1, Lc + 1):
+        v_row[:, c(i)] = C_w[:, (Lc - i) * m:(Lc - i + 1) * m]
+
+    def command(i):                 # the row block giving c_i (c_0 = v[k])
+        if i == 0:
+            return v_row
+        r = np.zeros((m, N))
+        r[:, c(i)] = np.eye(m)
+        return r
+    a, b = command(l), command(l - 1) if l else command(0)
+    A[:n, :n] = plant.Phi
+    A[:n, n:n + m] = plant.Phi_lag @ M
+    A[:n] += (plant.Gamma_first @ M @ a if l else 0) + plant.Gamma_second @ M @ b
+    A[n:n + m, n:n + m] = Mp @ plant.Lag @ M
+    A[n:n + m] += Mp @ ((plant.Lag_first @ M @ a if l else 0) + plant.Lag_second @ M @ b)
+    for i in range(H, 1, -1):
+        A[c(i)] = command(i - 1)
+    if H:
+        A[c(1)] = v_row
+    names = [*plant.states, *(f"lag_{v}" for v in VIRTUAL), *(f"{v}[k-{i}]" for i in range(H, 0, -1) for v in VIRTUAL)]
+    return A, names
+
+
+def lyapunov_check(controller, plant) -> tuple[float, float]:
+    """(least eigenvalue of rho^2 P - A^T P A, spectral radius / rho) on the closed loop, P the
+    certificate's, put on the closed loop's state by name (a state it does not name counts
+    zero: V does not see it)."""
+    cert = controller.certificate
+    rho = cert["required_radius"]
+    A, names = closed_loop(controller, plant)
+    P_cert, where = np.array(cert["lyapunov_matrix"]), {s: i for i, s in enumerate(cert["lyapunov_state"])}
+    P = np.zeros((len(names), len(names)))
+    idx = [(i, where[s]) for i, s in enumerate(names) if s in where]
+    rows, cols = zip(*idx)
+    P[np.ix_(rows, rows)] = P_cert[np.ix_(cols, cols)]
+    S = np.sqrt(np.maximum(np.abs(np.diag(P)), 1e-300))       # scale for a meaningful eigenvalue
+    D = np.diag(1 / S)
+    Q = D @ (rho ** 2 * P - A.T @ P @ A) @ D
+    return float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min()), float(np.max(np.abs(np.linalg.eigvals(A)))) / rho
+
+
+def test_delay_nodes_and_weights_by_hand():
+    T = 1 / 218.0
+    nodes = delay_nodes(5e-3, 12e-3, T)
+    assert nodes[0] == 5e-3 and nodes[-1] == 12e-3 and 2 * T in nodes
+    assert max(np.diff(nodes)) <= 0.5 * T + 1e-15
+    assert delay_nodes(5e-3, 12e-3, T, 1.0) == [5e-3, 2 * T, 12e-3]
+    box, nominal = {"a": (1.0, 3.0)}, {"a": 2.0}
+    # a = 1.5 is a quarter of the way: weights 3/4 low, 1/4 high; delay midway between nodes 0, 1
+    w = _weights(["a"], box, nominal, [0.0, 1.0], {"a": 1.5}, False, 0.5)
+    assert w == pytest.approx({0: 0.375, 1: 0.375, 2: 0.125, 3: 0.125})
+    assert _weights(["a"], box, nominal, [0.0, 1.0], {"a": 3.0}, False, 1.0) == pytest.approx({3: 1.0})
+
+
+def test_padded_model_matches_the_delayed_layout(family):
+    """At its own delay layout the padded model is design.scaled's (design.discrete.delayed_layout)."""
+    from design.lqr import bryson_weights
+    p = family.nominal.plant
+    xs, vs = bryson_weights(p.states, VIRTUAL)
+    F, G = padded_model(p, p.whole_periods, xs, vs)
+    sm = scaled_discrete_model(p, p.sample_time, p.delay, xs, vs)
+    assert np.allclose(F, sm.F, rtol=0, atol=1e-12 * np.abs(sm.F).max())
+    assert np.allclose(G, sm.G, rtol=0, atol=1e-12 * np.abs(sm.G).max())
+
+
+def test_certificate_holds_at_every_vertex_built_independently(family, controller):
+    """Each vertex of the family (inertia_roll at both ends x the three delays) built again here
+    from the FMU satisfies the Lyapunov inequality with the certificate's P at the decay rate."""
+    cert = controller.certificate
+    assert cert["vertices"] == 6 and cert["lmi_min_eigenvalue"] > 0
+    assert sorted(set(cert["vertex_delays_s"])) == pytest.approx(family.delays)
+    assert family.delays[0] == 5e-3 and family.delays[-1] == 12e-3       # the declared sensing_delay range
+    unc = analysis.analysis("drosophila").species.uncertainty[PARAMETER]
+    lo, hi = unc.low, unc.high
+    seen = set()
+    for v in family.vertices:
+        value = v.values[PARAMETER]
+        assert value in (lo, hi)
+        seen.add((value, v.delay))
+        least, radius = lyapunov_check(controller, vertex_plant({PARAMETER: value}, v.delay))
+        assert least > 0 and radius < 1, (v.label, least, radius)
+    assert len(seen) == 6
+    assert controller.n_internal == 3 * len(VIRTUAL)
+
+
+def test_a_design_that_ignores_the_delay_range_fails_at_the_long_delay(family, short_delay_controller):
+    """Designed at 5 ms alone, the certificate holds at 5 ms and fails at 12 ms (the test can fail)."""
+    value = analysis.analysis("drosophila").species.uncertainty[PARAMETER].high
+    least, radius = lyapunov_check(short_delay_controller, vertex_plant({PARAMETER: value}, 5e-3))
+    assert least > 0 and radius < 1
+    least, radius = lyapunov_check(short_delay_controller, vertex_plant({PARAMETER: value}, 12e-3))
+    assert least < 0
+
+
+def test_undisturbed_hover_stays_on_the_orbit(controller):
+    """Flown on the FMU from its own reference, no perturbation: |w| below 1e-4 m/s after 40 wingbeats."""
+    a = analysis.analysis("drosophila")
+    run = simulate_closed_loop(controller, a.fmu, controller_reference(controller), {}, wingbeats=40)
+    assert abs(run.states["w"][-1]) < 1e-4
+    assert max(abs(run.states[s][-1]) for s in ("u", "v")) < 1e-4

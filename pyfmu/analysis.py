@@ -352,6 +352,28 @@ def unsteady_report(species="drosophila") -> dict:
     return _unsteady(str(species))
 
 
+@lru_cache(maxsize=8)
+def _wide(species_key: str) -> dict:
+    a = analysis(species_key)
+    sp = a.species
+    ranges = {n: (sp.uncertainty[n].low, sp.uncertainty[n].high) for n in ("wake_capture_gain", "wake_capture_time",
+                                                                           "pitch_axis") if n in sp.uncertainty}
+    out = unsteady.wide_disturbance_bound(a.fmu, a.trim.inputs, ranges)
+    weight = sp.mass * sp.gravity
+    out["bound_over_reference"] = {k: v / (weight if "force" in k else weight * sp.wing_length)
+                                   for k, v in out["bound"].items()}
+    out["gain_ranges"] = {k: list(v) for k, v in ranges.items()}
+    out["rates_rad_s"] = dict(unsteady.WIDE_RATES)
+    return out
+
+
+def wide_bound_report(species="drosophila") -> dict:
+    """The unsteady terms' disturbance bound over the envelope the verification scenarios reach
+    (``pyfmu.unsteady.wide_envelope``) and over the corners of the gains' declared ranges: what
+    the designs' bound (``disturbance_bound``, the narrow envelope at the nominal gains) leaves out."""
+    return _wide(str(species))
+
+
 def disturbance_bound(species="drosophila", fraction: float | None = None) -> dict[str, float]:
     """The disturbance bound [N, N m] for the robust designs: measured from the FMU's unsteady
     terms (:func:`unsteady_report`), or, given a fraction, that fraction of the weight (forces)

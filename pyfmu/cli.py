@@ -288,6 +288,8 @@ def cmd_fct(args) -> int:
 
 def cmd_unsteady(args) -> int:
     rep = analysis.unsteady_report(args.species)
+    if getattr(args, "wide", False):
+        rep = {**rep, "wide": analysis.wide_bound_report(args.species)}
     if _dump(rep, args):
         return 0
     print(f"# {rep['species']}: unsteady terms minus quasi-steady, largest stroke-averaged difference over "
@@ -297,6 +299,13 @@ def cmd_unsteady(args) -> int:
     for terms, row in rep["terms"].items():
         print(f"  {terms:<52}" + "".join(f"{row['bound_over_reference'][n]:10.4f}" for n in names))
     print(f"  {'bound (largest of the above)':<52}" + "".join(f"{rep['bound_over_reference'][n]:10.4f}" for n in names))
+    if "wide" in rep:
+        w = rep["wide"]
+        print(f"  {'all terms, wide envelope, gains over their ranges':<52}"
+              + "".join(f"{w['bound_over_reference'][n]:10.4f}" for n in names))
+        print(f"#   wide: {w['envelope_points']} points (rates up to "
+              + ", ".join(f"{k} {v:g}" for k, v in w["rates_rad_s"].items()) + f" rad/s) x {w['gain_sets']} gain sets "
+              "(the corners of " + ", ".join(w["gain_ranges"]) + "); the designs take the bound above, not this one")
     for setup, label in (("body", "the free body (hinges above the CG)"),
                          ("robotic_wing", "the paper's robotic wing (stroke plane turning about the wing root)")):
         print(f"# counter-torque slopes at trim against the quasi-steady model (ratio), {label}")
@@ -686,6 +695,10 @@ def make_parser() -> argparse.ArgumentParser:
         a.add_argument("--json", action="store_true", help="print the result as JSON (schema in docs/cli.md)")
         if plot:
             a.add_argument("--plot", metavar="FILE", help="write a plot into this image file")
+        if name == "unsteady":
+            a.add_argument("--wide", action="store_true",
+                           help="also the bound over the envelope the verification scenarios reach (rates up to "
+                                "p 110, q 65, r 40 rad/s) and over the corners of the unsteady gains' declared ranges")
         a.set_defaults(func=func)
 
     q = sub.add_parser("sampled", help="the hover sampled once per wingbeat: trim on the flapping orbit and the "

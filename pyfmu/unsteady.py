@@ -50,6 +50,59 @@ def envelope(trim_inputs: Mapping[str, float]) -> list[tuple[str, dict, dict]]:
     return points
 
 
+# The envelope the verification scenarios reach: the body rates of the pitch 40 deg and roll
+# 100 deg recoveries (about 64 and 107 rad/s) and a yaw rate beyond the yaw 30 deg one's, at
+# half and all of each.  The attitude itself does not enter: in still air the stroke-averaged
+# aerodynamic loads in body axes depend on the body's velocity and rates and on the commands,
+# not on its orientation (gravity is no aerodynamic load); the angles enter through the rates.
+WIDE_RATES = {"p": 110.0, "q": 65.0, "r": 40.0}       # [rad/s]
+
+
+def wide_envelope(trim_inputs: Mapping[str, float]) -> list[tuple[str, dict, dict]]:
+    """``envelope`` with the rates of WIDE_RATES added, at half and all of each, both signs."""
+    points = list(envelope(trim_inputs))
+    for name, top in WIDE_RATES.items():
+        for fraction in (0.5, 1.0):
+            for sign in (-1, 1):
+                rate = sign * fraction * top
+                points.append((f"{name} {rate:+g} rad/s", {name: rate}, dict(trim_inputs)))
+    return points
+
+
+def gain_corners(ranges: Mapping[str, tuple[float, float]]) -> list[dict]:
+    """The corners of the declared ranges of the unsteady terms' gains ({name: (low, high)})."""
+    import itertools
+    names = list(ranges)
+    return [dict(zip(names, corner)) for corner in itertools.product(*(ranges[n] for n in names))]
+
+
+def wide_disturbance_bound(fmu: str | Path, trim_inputs: Mapping[str, float],
+                           gain_ranges: Mapping[str, tuple[float, float]]) -> dict:
+    """The largest |all unsteady terms minus quasi-steady| stroke-averaged load [N, N m] over
+    ``wide_envelope`` and over the corners of the gains' declared ranges (and their nominal
+    values): {"bound", "at_trim_largest", "worst": {load: (point, gains)}}.  The part at trim
+    (a bias the trim of the augmented model would remove) is reported apart."""
+    points = wide_envelope(trim_inputs)
+    qs = np.array([0.0])
+    with AveragedModel(fmu) as model:
+        qs = np.array([model.aero_loads(body, cmd) for _, body, cmd in points])
+    best = np.zeros(len(LOAD_NAMES))
+    at_trim = np.zeros(len(LOAD_NAMES))
+    worst = {}
+    for gains in [{}] + gain_corners(gain_ranges):
+        with AveragedModel(fmu, {**{t: True for t in TERMS}, **gains}) as model:
+            aug = np.array([model.aero_loads(body, cmd) for _, body, cmd in points])
+        d = np.abs(aug - qs)
+        at_trim = np.maximum(at_trim, d[0])
+        for k, name in enumerate(LOAD_NAMES):
+            j = int(np.argmax(d[:, k]))
+            if d[j, k] > best[k]:
+                best[k] = d[j, k]
+                worst[name] = (points[j][0], dict(gains) or "nominal gains")
+    return {"bound": dict(zip(LOAD_NAMES, best.tolist())), "at_trim_largest": dict(zip(LOAD_NAMES, at_trim.tolist())),
+            "worst": worst, "envelope_points": len(points), "gain_sets": 1 + len(gain_corners(gain_ranges))}
+
+
 def envelope_loads(fmu: str | Path, trim_inputs: Mapping[str, float], terms=(),
                    parameters: Mapping[str, float] | None = None) -> np.ndarray:
     """The stroke-averaged aerodynamic loads (``AveragedModel.aero_loads``) at every envelope

@@ -232,3 +232,24 @@ def test_controllers_fly_the_augmented_fmu():
     assert lifted < -1e-3                              # more than a millimetre up
     assert abs(final_z["integral", "on"]) < 0.05 * abs(lifted)
     assert abs(final_z["integral", "off"]) < 0.05 * abs(lifted)
+
+
+def test_wide_envelope_reaches_the_verification_rates_and_bounds_the_narrow_one():
+    """The wide envelope holds the narrow one and the rates the pitch 40 deg and roll 100 deg
+    recoveries pass through (q about 64, p about 107 rad/s); the gain sets are the 2^3 corners of
+    the declared ranges; over a superset of points and gains the all-terms bound cannot be smaller
+    than the narrow all-terms bound (a maximum over more)."""
+    from pyfmu import analysis
+    from pyfmu.unsteady import envelope, gain_corners, wide_envelope
+    trim = analysis.analysis("drosophila").trim.inputs
+    narrow, wide = envelope(trim), wide_envelope(trim)
+    assert [p[0] for p in wide[:len(narrow)]] == [p[0] for p in narrow]
+    assert max(p[1].get("q", 0.0) for p in wide) >= 64 and max(-p[1].get("p", 0.0) for p in wide) >= 107
+    corners = gain_corners({"a": (0.0, 1.0), "b": (2.0, 3.0), "c": (4.0, 5.0)})
+    assert len(corners) == 8 and {"a": 1.0, "b": 2.0, "c": 5.0} in corners
+    rep = analysis.unsteady_report("drosophila")
+    w = analysis.wide_bound_report("drosophila")
+    assert w["gain_sets"] == 9
+    all_terms = rep["terms"][" + ".join(TERMS)]["bound"]
+    for k, v in all_terms.items():
+        assert w["bound"][k] >= v * (1 - 1e-9), k

@@ -66,7 +66,11 @@ RATE_FRACTION = 0.9        # the design's rate: this fraction of the largest fea
 CUTTING_ROUNDS = 3
 MARGIN_CAP = 1e3
 FEASIBLE_MARGIN = 1e-7
-BLOCK_TOLERANCE = 1e-6     # an entry links two blocks above this fraction of the largest (any plant)
+# An entry links two blocks above this fraction of the largest (over the plants).  On the sampled
+# maps heave stays coupled to surge and pitch (by a few percent of the largest entry: the pitch
+# oscillation within the wingbeat depends on the amplitude), and the lateral block splits apart
+# at a tolerance that would separate them, so the blocks are the exact ones.
+BLOCK_TOLERANCE = 1e-6
 
 
 def padded_model(plant: DiscretePlant, L: int, x_scale, v_scale) -> tuple[np.ndarray, np.ndarray]:

@@ -338,9 +338,9 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
         inv_half = np.linalg.inv(half)
         if remainder_as != "points" or rounds == CUTTING_ROUNDS:
             break
-        worst = sorted(((float(np.linalg.norm(inv_half @ (F - G @ K_s) @ half, 2)), k)
-                        for k, ((F, G), _) in enumerate(R) if k not in added), reverse=True)
-        violators = [k for c, k in worst[:4] if c >= rho * (1 - 1e-6)]
+        ranked = sorted(((float(np.linalg.norm(inv_half @ (F - G @ K_s) @ half, 2)), k)
+                         for k, ((F, G), _) in enumerate(R) if k not in added), reverse=True)
+        violators = [k for c, k in ranked[:4] if c >= rho * (1 - 1e-6)]
         if not violators:
             break
         added += violators

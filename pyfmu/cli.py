@@ -741,13 +741,14 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
                         "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection)")
-    d.add_argument("--dominant", type=int, default=3, metavar="K",
+    d.add_argument("--dominant", type=int, default=1, metavar="K",
                    help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "
-                        "move the one-wingbeat map most, measured (default 3)")
+                        "move the one-wingbeat map most, measured (default 1; each more doubles the vertices and "
+                        "the synthesis takes minutes per solve)")
     d.add_argument("--delay-range", type=nonnegative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range)")
-    d.add_argument("--remainder-samples", type=int, default=24, metavar="N",
-                   help="robust (sampled): plants drawn from the declared distributions for the remainder (default 24)")
+    d.add_argument("--remainder-samples", type=int, default=8, metavar="N",
+                   help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
     d.add_argument("--remainder", choices=("points", "ball"), default="points",
                    help="robust (sampled): the remainder plants as further constraint points (default) or as a "
                         "norm-bounded ball around the polytope")

@@ -16,7 +16,7 @@ its 2^n vertices (Drosophila: fourteen values and the terms, times the delay), s
 2. *vertices*: the ``dominant`` first parameters of the ranking at both ends of their ranges,
    the others at their nominal values, each at every *delay node* (the ends of the delay range,
    the whole multiples of the period inside it, and points between so that nodes are at most
-   half a period apart);
+   ``delay_spacing`` periods apart, by default one: the ends and the multiples);
 3. *remainder*: plants drawn from the declared distributions (as the campaign draws them,
    ``design.campaign.draw_samples``: every value, the delay, the unsteady terms on), and the
    one-at-a-time ends of the other parameters from the ranking; each with the convex weights of
@@ -40,8 +40,9 @@ from .species import Species
 
 UNSTEADY = "unsteady_terms"        # the pseudo-parameter: the FMU's unsteady terms off (0) or on (1)
 UNSTEADY_GAINS = ("wake_capture_gain", "wake_capture_time", "pitch_axis")   # act only with the terms on
-DEFAULT_DOMINANT = 3
-DEFAULT_REMAINDER_SAMPLES = 24
+DEFAULT_DOMINANT = 1            # the LMIs' cost grows fast with the vertices (docs/design.md)
+DEFAULT_REMAINDER_SAMPLES = 8
+DEFAULT_DELAY_SPACING = 1.0     # [periods]
 
 
 @dataclass
@@ -188,7 +189,7 @@ def _weights(dominant, box, nominal: dict, delays, values: dict, unsteady: bool,
 def map_family(species: str | Path | Species = "drosophila", *, dominant: int = DEFAULT_DOMINANT,
                delay_range: tuple[float, float] | None = None, nominal_delay: float | None = None,
                remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = 0, steps_per_wingbeat: int = 512,
-               include: tuple[str, ...] | None = None, delay_spacing: float = 0.5) -> MapFamily:
+               include: tuple[str, ...] | None = None, delay_spacing: float = DEFAULT_DELAY_SPACING) -> MapFamily:
     """The family of maps of the module docstring.  delay_range [s]: default the species'
     sensing_delay range (else the nominal delay alone); nominal_delay [s]: default the species'
     sensing_delay value (else 5 ms); include: restrict the box to these parameter names (tests);

@@ -355,8 +355,9 @@ def _robust_lines(cert) -> list[str]:
                 f"{cert['vertex_max_spectral_radius']:.4f}, LMI margin {cert['lmi_min_eigenvalue']:.2e}"
                 + (f"; peak command over the invariant ellipsoid {cert['peak_command_over_ellipsoid']:.3f} of its range"
                    if cert["input_limits"] else ""),
-                f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks};"
-                f" worst contraction at them {cert['remainder_max_contraction']:.4f}",
+                f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks}"
+                + (f"; worst contraction at them {cert['remainder_max_contraction']:.4f}"
+                   if cert.get("remainder_max_contraction") is not None else "; no remainder plants"),
                 "# SAMPLED only: large perturbations, saturation, the trim offsets between plants, the rest of the "
                 "declared box -- `hoverfmu campaign`"]
     s = cert["sample"]

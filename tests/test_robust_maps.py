@@ -207,3 +207,32 @@ def test_undisturbed_hover_stays_on_the_orbit(controller):
     run = simulate_closed_loop(controller, a.fmu, controller_reference(controller), {}, wingbeats=40)
     assert abs(run.states["w"][-1]) < 1e-4
     assert max(abs(run.states[s][-1]) for s in ("u", "v")) < 1e-4
+
+
+def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
+    """`hoverfmu design robust` designs on the maps by default: the options reach map_family and
+    robust_polytope (stand-ins returning the family and controller above, no second synthesis),
+    and the output says what is proved, what is measured and what is only sampled."""
+    import design.robust_maps
+    import pyfmu.polytope
+    from pyfmu.cli import main
+    seen = {}
+
+    def fake_family(species, **kwargs):
+        seen["family"] = kwargs
+        return family
+
+    def fake_design(vertices, **kwargs):
+        seen["design"] = (len(vertices), kwargs)
+        return controller
+    monkeypatch.setattr(pyfmu.polytope, "map_family", fake_family)
+    monkeypatch.setattr(design.robust_maps, "robust_polytope", fake_design)
+    assert main(["design", "robust", "--dominant", "2", "--delay-range", "0.005", "0.009", "--decay-rate", "2",
+                 "--remainder-samples", "3"]) == 0
+    text = capsys.readouterr().out
+    assert seen["family"]["dominant"] == 2 and seen["family"]["delay_range"] == [0.005, 0.009]
+    assert seen["family"]["remainder_samples"] == 3 and seen["family"]["nominal_delay"] == 5e-3
+    assert seen["design"][0] == len(family.vertices) and seen["design"][1]["decay_rate"] == 2.0
+    assert seen["design"][1]["input_limits"] is True
+    assert "# PROVED" in text and "# MEASURED, not proved" in text and "# SAMPLED only" in text
+    assert PARAMETER in text

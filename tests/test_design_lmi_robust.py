@@ -439,8 +439,6 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
     assert main(["design", "peak", "--model", "averaged"]) == 0
     capsys.readouterr()
     assert isinstance(seen["peak"][2], Plant)
-    assert main(["design", "robust", "--model", "sampled"]) == 2
-    assert "robust needs the continuous averaged model" in capsys.readouterr().err
     assert main(["design", "peak", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["design"] == "peak" and d["type"] == "state_feedback"

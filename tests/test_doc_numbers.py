@@ -1,6 +1,8 @@
-"""Every number of the docs this checks comes from the code as it is: the generated §8 of
-docs/analytic_model.md, the numbers marked <!-- check: KEY --> in the README and the docs,
-and the summary table of docs/species_sources.md against models/drosophila.toml."""
+"""Every number of the docs this checks comes from the code as it is: the generated blocks
+(§8 of docs/analytic_model.md, the tables of docs/analysis.md, the designs of docs/design.md,
+the seeded campaign of docs/campaign.md), the numbers marked <!-- check: KEY --> in the README
+and the docs, and the summary table of docs/species_sources.md against models/drosophila.toml.
+The designs and their runs are computed once per session (pyfmu.doc_design's caches)."""
 import math
 import re
 from pathlib import Path
@@ -10,8 +12,7 @@ import pytest
 from pyfmu import doc_numbers, load_species
 
 ROOT = Path(__file__).resolve().parent.parent
-MARKED = r"([−-]?\d+(?:\.\d+)?)[^\d<]{0,3}<!-- check: ([\w.]+) -->"
-DOCS = ("README.md", "docs/analytic_model.md", "docs/species_sources.md", "docs/analysis.md")
+DOCS = doc_numbers.CHECKED_DOCS
 
 
 @pytest.mark.parametrize("doc,name", [(doc, name) for doc, blocks in doc_numbers.BLOCKS.items() for name in blocks])
@@ -24,15 +25,10 @@ def test_generated_blocks_are_the_code_s(doc, name):
         f"{doc}: block {name} is stale: run python3 -m pyfmu.doc_numbers --write"
 
 
-@pytest.fixture(scope="module")
-def values():
-    return doc_numbers.checked_values()
-
-
 def marked_numbers():
     out = []
     for name in DOCS:
-        for number, key in re.findall(MARKED, (ROOT / name).read_text()):
+        for key, number in doc_numbers.marked_numbers((ROOT / name).read_text()):
             out.append((name, key, number))
     return out
 
@@ -45,11 +41,34 @@ def test_the_docs_mark_the_fit_and_the_analytic_numbers():
 
 
 @pytest.mark.parametrize("doc,key,shown", marked_numbers())
-def test_marked_number_equals_the_code(values, doc, key, shown):
-    assert key in values, f"{doc}: unknown key {key}"
+def test_marked_number_equals_the_code(doc, key, shown):
+    try:
+        value = doc_numbers.value(key)
+    except KeyError:
+        pytest.fail(f"{doc}: unknown key {key}")
     decimals = len(shown.split(".")[1]) if "." in shown else 0
     number = float(shown.replace("−", "-"))
-    assert abs(values[key] - number) <= 0.5 * 10 ** -decimals + 1e-12, f"{doc}: {key} is {values[key]}, shown {shown}"
+    assert abs(value - number) <= 0.5 * 10 ** -decimals + 1e-12, f"{doc}: {key} is {value}, shown {shown}"
+
+
+def test_design_and_campaign_carry_no_record_notice_and_are_generated():
+    """docs/design.md and docs/campaign.md have their numbers from the code: blocks and marks,
+    and no notice that they are a record of an older run."""
+    for doc in ("docs/design.md", "docs/campaign.md"):
+        text = (ROOT / doc).read_text()
+        assert "not regenerated" not in text and "a record" not in text
+        for name in doc_numbers.BLOCKS[doc]:
+            begin, end = doc_numbers.markers(name)
+            assert begin in text and end in text, (doc, name)
+    assert len([k for d, k, _ in marked_numbers() if d == "docs/design.md"]) >= 20
+
+
+def test_write_rewrites_a_marked_number_at_its_precision(monkeypatch):
+    """--write puts the key's value into a marked number at the decimals shown, with the doc's
+    minus sign (a stale number is what it fixes)."""
+    monkeypatch.setattr(doc_numbers, "value", {"k.a": 12.3456, "k.b": -0.5, "k.c": 7.0}.__getitem__)
+    text = "x 99.99<!-- check: k.a --> mm, y −3.0°<!-- check: k.b -->, n 2<!-- check: k.c -->"
+    assert doc_numbers.rewrite_marked(text) == "x 12.35<!-- check: k.a --> mm, y −0.5°<!-- check: k.b -->, n 7<!-- check: k.c -->"
 
 
 UNITS = {"mg": 1e-6, "mm": 1e-3, "°": math.pi / 180, "Hz": 1.0, "kg m²": 1.0, "kg m⁻³": 1.0, "m s⁻²": 1.0, "": 1.0}

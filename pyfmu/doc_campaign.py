@@ -1,0 +1,208 @@
+"""The numbers of docs/campaign.md, from the code: a seeded Monte Carlo campaign small enough to be
+rerun by the tests (``design.campaign``; seeded campaigns give the same table on any number of
+workers), the nominal plant's delay sweep, and the fit of the fly's own loops (``design.fly``).
+
+The designs are those of docs/design.md (``pyfmu.doc_design``: the defaults of ``hoverfmu
+design``) and the fitted fly controller (``hoverfmu fly``).  The full campaign (20 plants) is the
+command the doc gives; its tables are not recorded.
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+
+from . import doc_design
+
+DESIGNS = ("lqr", "peak", "lmi", "robust", "fly")
+SAMPLES = 2              # plants per campaign: small, so that the tests rerun it
+SEED = 1
+WINGBEATS = 60
+HELD = {"delay_range": (0.005, 0.00501), "sampling_phase": (0.0, 0.001)}   # the designs' delay, phase 0
+DELAYS_MS = (5, 6, 7, 8, 9, 10, 11, 12)
+SWEEP_PERTURBATION = {"theta": math.radians(10)}
+
+
+@lru_cache(maxsize=1)
+def fly_fit():
+    """(controller, fit record) of the fly's loops fitted on the nominal FMU (``design.fly``)."""
+    from design.fly import fit_gains
+    return fit_gains(doc_design.SPECIES)
+
+
+def controller(name: str):
+    return fly_fit()[0] if name == "fly" else doc_design.design(name)
+
+
+@lru_cache(maxsize=1)
+def controller_files() -> dict[str, Path]:
+    """The controller files of DESIGNS, written into a temporary directory (kept for the process)."""
+    out = Path(tempfile.mkdtemp(prefix="insecthover-doc-campaign-"))
+    files = {}
+    for name in DESIGNS:
+        ctrl = controller(name)
+        ctrl.species = doc_design.SPECIES
+        files[name] = ctrl.save(out / f"{name}.json")
+    return files
+
+
+@lru_cache(maxsize=2)
+def campaign(held: bool):
+    """The seeded campaign of every design on the same plants (everything declared drawn, or
+    with the delay and the sampling phase held at the designs')."""
+    from design.campaign import run_campaigns
+    files = controller_files()
+    kwargs = dict(HELD) if held else {}
+    return run_campaigns([files[n] for n in DESIGNS], samples=SAMPLES, seed=SEED, wingbeats=WINGBEATS,
+                         workers=2, progress=False, **kwargs)
+
+
+def _ms(x) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x * 1e3:.0f}"
+
+
+def overall_table(held: bool) -> str:
+    res = campaign(held)
+    lines = ["| design | recovered | rate | Wilson 95% | tumbled | settle p50 [ms] | attitude back | attitude p50 [ms] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for design, d in res.summary["designs"].items():
+        r = d["overall"]
+        lines.append(f"| {design} | {r['recovered']}/{r['runs']} | {r['success_rate']:.1%} | "
+                     f"{r['wilson95'][0]:.1%}–{r['wilson95'][1]:.1%} | {r['tumbled']} | {_ms(r['settle_time_s']['p50'])} | "
+                     f"{r['attitude_recovered']}/{r['runs']} | {_ms(r['attitude_settle_time_s']['p50'])} |")
+    return "\n".join(lines)
+
+
+SHOWN_SCENARIOS = ("pitch40", "roll100", "roll30", "yaw30", "forward", "sideways", "unsteady_hover")
+
+
+def scenario_table(held: bool) -> str:
+    res = campaign(held)
+    lines = ["| design | " + " | ".join(SHOWN_SCENARIOS) + " |", "|---" * (len(SHOWN_SCENARIOS) + 1) + "|"]
+    for design, d in res.summary["designs"].items():
+        cells = []
+        for s in SHOWN_SCENARIOS:
+            r = d["scenarios"][s]
+            at = r["attitude_settle_time_s"]
+            cells.append(f"{r['recovered']}/{r['runs']} (tumbled {r['tumbled']}; attitude {_ms(at['p50'])})")
+        lines.append(f"| {design} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _counts(held: bool) -> dict:
+    res = campaign(held)
+    t = res.table
+    return {"runs": len(t), "per_design": len(t) // len(DESIGNS), "scenarios": t["scenario"].nunique(),
+            "rates": {d: v["overall"]["success_rate"] for d, v in res.summary["designs"].items()},
+            "tumbled": {d: v["overall"]["tumbled"] for d, v in res.summary["designs"].items()}}
+
+
+def results_block() -> str:
+    drawn, held = _counts(False), _counts(True)
+    best = max(drawn["rates"], key=drawn["rates"].get)
+    best_held = max(held["rates"], key=held["rates"].get)
+
+    def rate_text(c, d):
+        return f"{c['rates'][d]:.1%}"
+    lines = [f"    hoverfmu campaign {' '.join(n + '.json' for n in DESIGNS)} --samples {SAMPLES} --seed {SEED} --workers 2",
+             f"    hoverfmu campaign ... --samples {SAMPLES} --seed {SEED} --workers 2 --delay-range "
+             f"{HELD['delay_range'][0]:g} {HELD['delay_range'][1]:g} --sampling-phase {HELD['sampling_phase'][0]:g} "
+             f"{HELD['sampling_phase'][1]:g}", "",
+             f"{SAMPLES} plants (seed {SEED}), {drawn['scenarios']} scenarios, {WINGBEATS} wingbeats per run, every "
+             f"design on the same plants ({drawn['per_design']} runs per design):", "",
+             f"**Everything declared drawn** ({drawn['runs']} runs):", "", overall_table(False), "",
+             "Per scenario (recovered / plants; tumbled runs; attitude recovery p50 [ms]):", "", scenario_table(False), "",
+             f"**Delay held at the designs' 5 ms and the sampling phase at 0** (species values, unsteady strengths and "
+             f"noise drawn; {held['runs']} runs):", "", overall_table(True), "", scenario_table(True), "",
+             "On these plants: "
+             + ("no design recovers a run with everything drawn" if drawn["rates"][best] == 0 else
+                f"at most {rate_text(drawn, best)} of the runs recover with everything drawn ({best})")
+             + f", and {sum(drawn['tumbled'].values())} of the {drawn['runs']} runs tumble; with the delay and the "
+             f"phase held, {sum(held['tumbled'].values())} tumble and "
+             + ("none recovers" if held["rates"][best_held] == 0 else
+                f"at most {rate_text(held, best_held)} recover ({best_held})") + "."]
+    return "\n".join(lines)
+
+
+@lru_cache(maxsize=None)
+def delay_run(name: str, delay_ms: int):
+    """pitch 10 deg on the nominal plant with the plant's delay set (60 wingbeats)."""
+    from design.verify import controller_reference, simulate_closed_loop
+    ctrl = controller(name)
+    fmu, _ = doc_design.fly()
+    return simulate_closed_loop(ctrl, fmu, controller_reference(ctrl), SWEEP_PERTURBATION, wingbeats=WINGBEATS,
+                                name="pitch10", delay=delay_ms * 1e-3)
+
+
+def delay_block() -> str:
+    def cell(r):
+        if r.recovery.recovered:
+            return "recovers"
+        return "tumbles" if r.recovery.tumbled else "not back"
+    lines = ["| design | " + " | ".join(f"{d} ms" for d in DELAYS_MS) + " |", "|---" * (len(DELAYS_MS) + 1) + "|"]
+    for name in DESIGNS:
+        lines.append(f"| {name} | " + " | ".join(cell(delay_run(name, d)) for d in DELAYS_MS) + " |")
+    holds = [n for n in DESIGNS if delay_run(n, DELAYS_MS[-1]).recovery.recovered]
+    lines += ["", f"On the nominal plant, pitch 10° with the plant's delay set (`simulate_closed_loop(..., delay=)`, "
+              f"{WINGBEATS} wingbeats; the designs are made for 5 ms): "
+              + (f"{', '.join(holds)} hold{'s' if len(holds) == 1 else ''} {DELAYS_MS[-1]} ms." if holds else
+                 f"none holds {DELAYS_MS[-1]} ms.")]
+    return "\n".join(lines)
+
+
+def fly_block() -> str:
+    _, rec = fly_fit()
+    from design.fly import GRID_KI, GRID_KP, LOOPS
+    names = {"pitch": "pitch (front-most stroke angle)", "roll": "roll (stroke-amplitude asymmetry)",
+             "yaw": "yaw (angle-of-attack asymmetry)"}
+    lines = [f"Fitted on the nominal Drosophila FMU by `hoverfmu fly` (two passes over the grid K_i in "
+             f"{min(GRID_KI):g}–{max(GRID_KI):g}, K_p in {min(GRID_KP) * 1e3:g}–{max(GRID_KP) * 1e3:g} ms):", "",
+             "| loop | K_i [rad/rad] | K_p [ms] | fitted on | attitude back in | the flies |", "|---|---|---|---|---|---|"]
+    for loop in LOOPS:
+        r = rec[loop.axis]
+        flies = f"{r['flies_ms'][0]:g} ± {r['flies_ms'][1]:g} ms" if r["flies_ms"] else "< 60 ms"
+        lines.append(f"| {names[loop.axis]} | {r['K_i']:g} | {r['K_p_s'] * 1e3:g} | {r['fitted_on']} | "
+                     f"{_ms(r['attitude_recovery_s'])} ms | {flies} |")
+    runs = {s: _verify_run(s) for s in doc_design.PERTURBATIONS}
+    good = [f"{doc_design.LABELS[s]} back in {_ms(r.recovery.settle_time)} ms" for s, r in runs.items() if not r.lost]
+    bad = [f"{doc_design.LABELS[s]} ({r.lost}; attitude {_att(r)})" for s, r in runs.items() if r.lost]
+    lines += ["", f"`hoverfmu verify` of the fitted file ({WINGBEATS} wingbeats): " + (", ".join(good) or "nothing recovered")
+              + ("; lost: " + "; ".join(bad) if bad else "") + "."]
+    return "\n".join(lines)
+
+
+def _att(r) -> str:
+    from design.fly import attitude_recovery
+    a = attitude_recovery(r.time, r.states)
+    end = max(abs(math.degrees(float(r.states[s][-1]))) for s in ("phi", "theta", "psi"))
+    return (f"back in {_ms(a.settle_time)} ms" if a.recovered else "not back") + f", {end:.2f}° at the end"
+
+
+@lru_cache(maxsize=None)
+def _verify_run(scenario: str):
+    from design.verify import SCENARIOS, controller_reference, simulate_closed_loop
+    ctrl = controller("fly")
+    fmu, _ = doc_design.fly()
+    return simulate_closed_loop(ctrl, fmu, controller_reference(ctrl), SCENARIOS[scenario], wingbeats=WINGBEATS,
+                                name=scenario)
+
+
+def values() -> dict[str, float]:
+    """The values docs/campaign.md marks with <!-- check: campaign.KEY -->."""
+    from design.campaign import SENSOR_NOISE, all_scenarios
+    from .species import load_species
+    unc = load_species(doc_design.SPECIES).uncertainty
+    out = {"samples": SAMPLES, "seed": SEED, "wingbeats": WINGBEATS, "scenarios": len(all_scenarios()),
+           "noise_x_mm": SENSOR_NOISE["x"] * 1e3, "noise_u_mm_s": SENSOR_NOISE["u"] * 1e3,
+           "noise_phi_deg": math.degrees(SENSOR_NOISE["phi"]), "noise_p": SENSOR_NOISE["p"],
+           "delay_low_ms": unc["sensing_delay"].low * 1e3, "delay_high_ms": unc["sensing_delay"].high * 1e3,
+           "period_ms": doc_design.period() * 1e3, "pitch_latency_ms": (doc_design.DELAY + doc_design.period()) * 1e3,
+           "delay_ms": doc_design.DELAY * 1e3}
+    for name in ("wake_capture_gain", "wake_capture_time", "pitch_axis"):
+        out[f"{name}_low"], out[f"{name}_high"] = unc[name].low, unc[name].high
+    return out
+
+
+BLOCKS = {"campaign_results": results_block, "campaign_delay": delay_block, "campaign_fly": fly_block}

@@ -240,7 +240,8 @@ def hinf_block() -> str:
     ten = design("hinf_10pct").certificate
     lines = [f"With the measured bound (effort {c['effort']:g}), Drosophila: γ optimal {c['gamma_optimal']:.3f}, "
              f"γ = {c['gamma']:.3f} (achieved {c['achieved_hinf_norm']:.3f}), spectral radius {c['value']:.4f}; "
-             f"with the assumed 10% bound, whose torque channels are ten times larger or more, γ = {ten['gamma']:.3g}, "
+             f"with the assumed 10% bound, whose torque channels are {0.1 / max(_torque_bound_fractions().values()):.1f}–"
+             f"{0.1 / min(_torque_bound_fractions().values()):.1f} times the measured ones, γ = {ten['gamma']:.3g}, "
              f"spectral radius {ten['value']:.4f}. On the flapping FMU:", "",
              "| scenario | LQR | H∞, measured bound | H∞, assumed 10% bound |", "|---|---|---|---|"]
     for s in PERTURBATIONS:
@@ -429,7 +430,7 @@ def integral_block() -> str:
     fast = run("lqr_integral_0.05", "side_force_step", wingbeats=200)
     side_slow = run("lqr_integral_0.05", "sideways")
     side = run("lqr_integral", "sideways")
-    lines = [f"The DARE and its certificate are as before (Drosophila: spectral radius {integ['value']:.4f} against "
+    lines = [f"The DARE and its certificate are as without integrators (Drosophila: spectral radius {integ['value']:.4f} against "
              f"{plain['value']:.4f} without). On the FMU, side-force step, 200 wingbeats: " + ", ".join(sweep)
              + f" (y, mean of the last 10 periods); 0.05 s leaves {abs(_mean_tail(fast, 'y')) * 1e3:.2g} mm (peak "
              f"{_peak_disturbed(fast, 'y') * 1e3:.1f} mm) and the sideways-velocity recovery takes "

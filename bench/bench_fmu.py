@@ -16,7 +16,7 @@ Prints 0. before and after: the baseline and this FMU side by side with ratios, 
 # 2. Accuracy: state after 20 wingbeats vs the same FMU at steps_per_wingbeat = 4096 (2048
 #    shown for convergence), e_i = |x_i(t*) - x_ref,i(t*)| / max(max_{t<=t*} |x_ref,i|, floor_i),
 #    e = max_i e_i; then a sweep of steps_per_wingbeat x n_blade_elements.
-# 3. NumPy: bench/numpy_model.py (docs/model.md equations, the FMU's RK4 phase steps) at the
+# 3. NumPy: bench/numpy_model.py (docs/model.md equations, the FMU's phase steps) at the
 #    default settings over 20 wingbeats: wall time per wingbeat vs the FMU, and e_i vs the FMU.
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ REFERENCE_STEPS, CHECK_STEPS = 4096, 2048      # steps_per_wingbeat of the conve
 QUADRATURE_REFERENCES = (16, 32)               # n_blade_elements of the quadrature references
 SWEEP_STEPS = (16, 32, 64, 128)
 SWEEP_ELEMENTS = (4, 6, 8)
-TARGET_SPEED = 50.0                            # simulated s per wall s
+TARGET_SPEED = 60.0                            # simulated s per wall s
 TARGET_ERROR = 1e-6
 TARGET_SPEEDUP = 300.0                         # FMU over NumPy, wall time per wingbeat
 TARGET_AGREEMENT = 1e-10                       # NumPy vs FMU, same equations and sub-steps
@@ -347,9 +347,9 @@ def part_numpy(s: Setup, speed: dict) -> dict:
     wall_np = math.inf
     for _ in range(REPEATS):
         t0 = time.perf_counter()
-        _, np_body, _, rk4_steps = nm.simulate(model, s.t_star, OUTPUT_INTERVAL)
+        _, np_body, _, n_steps, n_rhs = nm.simulate(model, s.t_star, OUTPUT_INTERVAL)
         wall_np = min(wall_np, time.perf_counter() - t0)
-    per_wb = {"NumPy RK4": wall_np / s.wingbeats_star,
+    per_wb = {"NumPy": wall_np / s.wingbeats_star,
               "FMU, fmpy.simulate_fmu": speed["wall_sim"] / s.periods,
               "FMU, FMU2Slave loop": speed["loop"] / s.periods,
               "FMU, one doStep (model alone)": speed["single"] / s.periods}
@@ -357,15 +357,15 @@ def part_numpy(s: Setup, speed: dict) -> dict:
                 [[name, f"{v * 1e6:.1f}", f"{per_wb['NumPy RK4'] / v:.0f}x"] for name, v in per_wb.items()])
     steps_one_beat, phase = 0, 0.0          # the phase steps of one wingbeat, no communication points
     while phase < 2.0 * np.pi * (1.0 - 1e-12):
-        phase += nm.phase_step(model, phase)
+        phase += nm.phase_step(model, phase)[0]
         steps_one_beat += 1
-    print(f"(NumPy: {wall_np:.2f} s, {rk4_steps} RK4 steps = {rk4_steps * 4} right-hand sides, "
-          f"{wall_np / (4 * rk4_steps) * 1e6:.0f} us each; FMU times per wingbeat from the {STOP_TIME:g} s runs)")
-    print(f"(steps per wingbeat: {rk4_steps / s.wingbeats_star:.1f} = {rk4_steps / s.wingbeats_star / s.steps0:.2f} N "
+    print(f"(NumPy: {wall_np:.2f} s, {n_steps} RK4 and Dormand-Prince steps = {n_rhs} right-hand sides, "
+          f"{wall_np / n_rhs * 1e6:.0f} us each; FMU times per wingbeat from the {STOP_TIME:g} s runs)")
+    print(f"(steps per wingbeat: {n_steps / s.wingbeats_star:.1f} = {n_steps / s.wingbeats_star / s.steps0:.2f} N "
           f"with {OUTPUT_INTERVAL * 1e3:g} ms communication steps; the phase steps alone give {steps_one_beat} "
           f"= {steps_one_beat / s.steps0:.2f} N)")
-    speedup = per_wb["NumPy RK4"] / per_wb["FMU, fmpy.simulate_fmu"]
-    speedup_loop = per_wb["NumPy RK4"] / per_wb["FMU, FMU2Slave loop"]
+    speedup = per_wb["NumPy"] / per_wb["FMU, fmpy.simulate_fmu"]
+    speedup_loop = per_wb["NumPy"] / per_wb["FMU, FMU2Slave loop"]
     print(f"target FMU speed-up >= {TARGET_SPEEDUP:g}x: simulate_fmu {speedup:.0f}x, loop {speedup_loop:.0f}x -> "
           f"{verdict(speedup >= TARGET_SPEEDUP)}")
 

@@ -1,6 +1,7 @@
 """Plain NumPy re-implementation of the InsectHover equations (docs/model.md), with the FMU's
-Co-Simulation integrator (classical RK4 for the body, the wings' clock exact, steps chosen in the
-wing phase and bounded by the body's damping), for benchmarking and cross-checking.
+Co-Simulation integrator (classical RK4 for the body near the stroke reversals and flip centres,
+Dormand-Prince's order 5 on the smooth stretches between them, the wings' clock exact, steps
+chosen in the wing phase and bounded by the body's damping), for benchmarking and cross-checking.
 
 Written from docs/model.md (as of 2d18846: drag blend and graded steps documented; the phase
 steps of "Integration" since); the C sources (fmu_src/) were read only where the document leaves
@@ -38,6 +39,8 @@ TAPER = 5.0 * DEG     # [rad] width of the C_L ramp and the C_D blend at alpha =
 # CS phase steps (docs/model.md, "Integration"): at distance d [rad] from the nearest stroke
 # reversal or flip centre the step is 2 pi / N min(0.3 + 0.7 sin d, d / 0.2), at least 0.1 of it
 GRADE_BROAD, GRADE_NEAR, GRADE_MIN = 0.3, 0.2, 0.1
+# beyond SMOOTH_DISTANCE [rad] of them the steps are SMOOTH_STRETCH times longer, Dormand-Prince 5
+SMOOTH_DISTANCE, SMOOTH_STRETCH = 0.1, 2.5
 SLIVER = 1e-3         # a rough phase nearer than this fraction of the smallest step counts as reached
 
 #: The 29 continuous states, in the order of FMU_STATES (fmu_src/variables.h).
@@ -383,6 +386,27 @@ def rk4_step(f: Rhs, x: np.ndarray, dt: float, clock: Clock, k1: np.ndarray | No
     return with_clock(x + dt * (k1 / 6.0 + k2 / 3.0 + k3 / 3.0 + k4 / 6.0), clock, dt)
 
 
+#: Dormand & Prince (1980), the 5th-order solution of their 5(4) pair: nodes c, rows a (the last
+#: row is the result's weights, at c = 1: first same as last).
+DP5_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+DP5_A = ((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+         (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84))
+
+
+def dp5_step(f: Rhs, x: np.ndarray, dt: float, clock: Clock, k1: np.ndarray | None = None) -> np.ndarray:
+    """One Dormand-Prince step (order 5) of dt [s], the clock exact at every stage; the result is
+    the last stage's state."""
+    ks = [f(x) if k1 is None else k1]
+    for c, row in zip(DP5_C[1:], DP5_A[1:]):
+        y = with_clock(x + dt * sum(a * k for a, k in zip(row, ks)), clock, c * dt)
+        if len(ks) == len(DP5_A) - 1:
+            return y
+        ks.append(f(y))
+    raise AssertionError("unreachable")
+
+
 def damping_step(model: "Model", x: np.ndarray, dx: np.ndarray, f: float) -> float:
     """The largest step [s] the body's aerodynamic damping allows (docs/model.md, "The body's
     damping bounds the step too"): k dt (U + A dt) <= 2."""
@@ -427,57 +451,63 @@ def rough_phases(model: Model) -> list[float]:
     return out
 
 
-def phase_step(model: Model, phase: float) -> float:
+def phase_step(model: Model, phase: float) -> tuple[float, bool]:
     """Next phase step [rad] from ``phase``: graded, but ending at the next rough phase if it
-    would reach it (within 1e-9), and half way there if it would end closer than that."""
+    would reach it (within 1e-9), and half way there if it would end closer than that; and
+    whether it is a smooth stretch's (Dormand-Prince, SMOOTH_STRETCH times longer) or RK4's."""
     largest = TWO_PI / model.steps_per_wingbeat
     smallest = GRADE_MIN * largest
     p0 = phase - TWO_PI * math.floor(phase / TWO_PI)
     distance = min(half_period_distance(p0, 0.0), half_period_distance(p0, TWO_PI * model.rotation_phase))
-    step = largest * grade(distance)
+    smooth = distance >= SMOOTH_DISTANCE
+    step = largest * grade(distance) * (SMOOTH_STRETCH if smooth else 1.0)
     candidates = [r + turn * TWO_PI for r in rough_phases(model) for turn in (0, 1)]
     to_rough = min(p for p in candidates if p > p0 + SLIVER * smallest) - p0
     if step >= to_rough * (1.0 - 1e-9):
-        return to_rough
-    return 0.5 * to_rough if step > 0.5 * to_rough else step
+        return to_rough, smooth
+    return (0.5 * to_rough if step > 0.5 * to_rough else step), smooth
 
 
-def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, int]:
-    """Advance x by one communication step h [s] (fmi2DoStep): RK4 sub-steps of phase_step in
-    time (the clock's Newton), at most h_max = 1/(f N) with f = max(frequency command, filtered
-    frequency) at the start, the damping's step, tau/4 while a command is filtered in; all of
-    what is left of h if within 1e-9 of it and half of it if more than half.
-    Returns (new state, number of sub-steps)."""
+def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, int, int]:
+    """Advance x by one communication step h [s] (fmi2DoStep): sub-steps of phase_step in time
+    (the clock's Newton), RK4 near the reversals and flip centres, Dormand-Prince on the smooth
+    stretches; at most h_max = 1/(f N) (SMOOTH_STRETCH h_max on the smooth stretches) with
+    f = max(frequency command, filtered frequency) at the start, the damping's step, tau/4 while
+    a command is filtered in; all of what is left of h if within 1e-9 of it and half of it if
+    more than half.  Returns (new state, number of sub-steps, right-hand sides evaluated)."""
     f_max = max(model.commands[0], x[I_FILTER][0])
     h_max = 1.0 / (f_max * model.steps_per_wingbeat)
-    left, n = h, 0
+    left, n, n_rhs = h, 0, 0
     while left > 0.0:
         clock = Clock(float(x[I_PHASE]), x[I_FILTER].copy(), model.commands, model.command_time_constant)
         k1 = f(x)
-        dt = min(clock.time_for(phase_step(model, x[I_PHASE])), h_max, damping_step(model, x, k1, f_max))
+        dpsi, smooth = phase_step(model, x[I_PHASE])
+        dt = min(clock.time_for(dpsi), h_max * (SMOOTH_STRETCH if smooth else 1.0), damping_step(model, x, k1, f_max))
         if clock.transient:
             dt = min(dt, 0.25 * model.command_time_constant)
         if dt >= left * (1.0 - 1e-9):
             dt = left
         elif dt > 0.5 * left:
             dt = 0.5 * left
-        x = rk4_step(f, x, dt, clock, k1)
+        x = (dp5_step if smooth else rk4_step)(f, x, dt, clock, k1)
         left -= dt
         n += 1
-    return x, n
+        n_rhs += len(DP5_A) - 1 if smooth else 4
+    return x, n, n_rhs
 
 
-def integrate(f: Rhs, x0: np.ndarray, times: np.ndarray, model: Model) -> tuple[np.ndarray, int]:
+def integrate(f: Rhs, x0: np.ndarray, times: np.ndarray, model: Model) -> tuple[np.ndarray, int, int]:
     """States (len(times), 29) at the communication points ``times`` [s], starting from x0
-    at times[0], and the total number of RK4 sub-steps."""
+    at times[0], the total number of sub-steps and of right-hand sides."""
     states = np.empty((len(times), len(x0)))
     states[0] = x = np.asarray(x0, float)
-    total = 0
+    total = total_rhs = 0
     for i in range(len(times) - 1):
-        x, n = cs_step(f, x, times[i + 1] - times[i], model)
+        x, n, n_rhs = cs_step(f, x, times[i + 1] - times[i], model)
         states[i + 1] = x
         total += n
-    return states, total
+        total_rhs += n_rhs
+    return states, total, total_rhs
 
 
 def communication_points(stop_time: float, output_interval: float, start_time: float = 0.0) -> np.ndarray:
@@ -494,10 +524,10 @@ def body_outputs(x: np.ndarray) -> np.ndarray:
 
 
 def simulate(model: Model, stop_time: float, output_interval: float,
-             start_time: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+             start_time: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
     """Co-Simulation run of this model as FMPy drives the FMU.
 
-    Returns (time [s] (K,), body outputs (K, 12), full states (K, 29), RK4 sub-steps)."""
+    Returns (time [s] (K,), body outputs (K, 12), full states (K, 29), sub-steps, right-hand sides)."""
     times = communication_points(stop_time, output_interval, start_time)
-    states, n_steps = integrate(lambda x: rhs(model, x), model.initial_state(), times, model)
-    return times, np.array([body_outputs(s) for s in states]), states, n_steps
+    states, n_steps, n_rhs = integrate(lambda x: rhs(model, x), model.initial_state(), times, model)
+    return times, np.array([body_outputs(s) for s in states]), states, n_steps, n_rhs

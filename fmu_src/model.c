@@ -351,8 +351,8 @@ static double wake_rate(const ModelData *d, const double *xs, double amplitude, 
 }
 
 /* The wings' kinematics are a function of the phase and the command filters alone (the
- * inputs are fixed during a step), and RK4's two mid-step stages share these whenever the
- * frequency is steady: rk4 keeps the last ones, looked up by their exact values. */
+ * inputs are fixed during a step): stages with equal nodes share them, and so do a step's end
+ * and the next step's start; rk_step keeps them per node, looked up by their exact values. */
 typedef struct {
     int valid;
     double key[1 + N_COMMANDS];   /* wing_phase and the filter states, contiguous in the state vector */
@@ -601,65 +601,109 @@ static double clock_time(const WingClock *c, double dpsi)
     return t;
 }
 
-/* The integrator: the classical Runge-Kutta method of order 4 for the body states and the
- * impulses, the clock's states exact at every stage time (a Butcher tableau, so that another
- * explicit method is a table away; Butcher's 7-stage order-6 method, tried, was no faster at
- * the same error: the error at the default steps comes from the steps next to the stroke
- * reversals, where the right-hand side is only C3 at times that are not step boundaries;
- * docs/model.md, "Integration").  Stages with equal
- * nodes have the same clock, so they share the wings' kinematics. */
-#define RK_STAGES 4
-#define RK_NODES 3    /* distinct nodes c: 0, 1/2, 1 */
+/* The integrator: explicit Runge-Kutta methods as Butcher tableaux for the body states and the
+ * impulses, the clock's states exact at every stage time (docs/model.md, "Integration").  Two
+ * methods: the classical one of order 4 for the steps near the stroke reversals and flip centres,
+ * where the blade elements' velocities pass zero at times that are not step boundaries (the
+ * right-hand side is only C3 there, and a higher order buys nothing), and Dormand and Prince's
+ * method of order 5 on the longer steps of the smooth stretches between them.  Stages with equal
+ * nodes have the same clock, so they share the wings' kinematics; every tableau puts its node
+ * c = 1 last (END_NODE), whose kinematics are those of the next step's start. */
+#define RK_STAGES 7
+#define RK_NODES 6
+#define END_NODE (RK_NODES - 1)
 typedef struct {
+    int stages;
     double a[RK_STAGES][RK_STAGES], b[RK_STAGES], c[RK_STAGES];
     int node[RK_STAGES];   /* which of the distinct nodes each stage's c is */
+    int fsal;              /* the last stage is the step's result (its a = b, c = 1): its k is f there */
 } ButcherTableau;
 
 static const ButcherTableau RK4 = {
+    4,
     {{0}, {0.5}, {0.0, 0.5}, {0.0, 0.0, 1.0}},
     {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0},
     {0.0, 0.5, 0.5, 1.0},
-    {0, 1, 1, 2}};
+    {0, 1, 1, END_NODE},
+    0};
 
-/* One step of dt from x with k1 = f(x) (memo[0] holds its kinematics). */
-static void rk_step(const ModelData *d, const WingClock *c, double *x, const double *k1, double dt,
-                    KinematicsMemo memo[RK_NODES])
+/* Dormand & Prince (1980), the 5th-order solution of their 5(4) pair; 7 stages, the last at the
+ * result, so that a step costs 6 right-hand sides after the first. */
+static const ButcherTableau DP5 = {
+    7,
+    {{0},
+     {1.0 / 5.0},
+     {3.0 / 40.0, 9.0 / 40.0},
+     {44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0},
+     {19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0},
+     {9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0},
+     {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0}},
+    {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0},
+    {0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0},
+    {0, 1, 2, 3, 4, END_NODE, END_NODE},
+    1};
+
+/* t = x + dt sum_j a_j k_j, the sum in the order of j from 0, over the states from .. to - 1.
+ * The same operations for a stage with a = b as for the result, so that an FSAL stage is the
+ * result bit for bit; a zero weight adds nothing (k is finite). */
+static void combine_range(double *t, const double *x, double dt, const double *a, const double (*k)[N_STATES],
+                          int s, int from, int to)
 {
-    const ButcherTableau *bt = &RK4;
+    double sum[N_STATES] = {0.0};
+    for (int j = 0; j < s; j++)
+        if (a[j] != 0.0)
+            for (int i = from; i < to; i++) sum[i] += a[j] * k[j][i];
+    for (int i = from; i < to; i++) t[i] = x[i] + dt * sum[i];
+}
+
+/* ... over the body's states and the impulses; the clock's, between them, are set by clock_at */
+typedef char clock_states_between[S_wing_phase == S_r + 1 && FILTER0 + N_COMMANDS == S_aero_impulse_x ? 1 : -1];
+static void combine(double *t, const double *x, double dt, const double *a, const double (*k)[N_STATES], int s)
+{
+    combine_range(t, x, dt, a, k, s, 0, S_wing_phase);
+    combine_range(t, x, dt, a, k, s, FILTER0 + N_COMMANDS, N_STATES);
+}
+
+/* One step of dt from x with k1 = f(x) (memo[0] holds its kinematics) by tableau bt.  On return
+ * memo[END_NODE] holds the kinematics of the step's end, and the result is 1 if k1 then holds
+ * f at the new x (an FSAL tableau), 0 if it must be evaluated. */
+static int rk_step(const ModelData *d, const ButcherTableau *bt, const WingClock *c, double *x, double *k1,
+                   double dt, KinematicsMemo memo[RK_NODES])
+{
     double k[RK_STAGES][N_STATES], t[N_STATES];
     memcpy(k[0], k1, sizeof k[0]);
     for (int n = 1; n < RK_NODES; n++) memo[n].valid = 0;
-    for (int s = 1; s < RK_STAGES; s++) {
-        for (int i = 0; i < N_STATES; i++) {
-            double sum = 0.0;
-            for (int j = 0; j < s; j++) sum += bt->a[s][j] * k[j][i];
-            t[i] = x[i] + dt * sum;
-        }
+    for (int s = 1; s < bt->stages; s++) {
+        combine(t, x, dt, bt->a[s], (const double (*)[N_STATES])k, s);
         clock_at(c, bt->c[s] * dt, t);
         rhs(d, t, k[s], NULL, &memo[bt->node[s]]);
     }
-    for (int i = 0; i < N_STATES; i++) {
-        double sum = 0.0;
-        for (int s = 0; s < RK_STAGES; s++) sum += bt->b[s] * k[s][i];
-        x[i] += dt * sum;
-    }
+    combine(x, x, dt, bt->b, (const double (*)[N_STATES])k, bt->stages);
     clock_at(c, dt, x);
+    if (!bt->fsal) return 0;
+    memcpy(k1, k[bt->stages - 1], sizeof k[0]);   /* f at the last stage, which is this x to the bit */
+    return 1;
 }
 
-/* Co-Simulation steps: classical RK4 with steps chosen in the wingbeat phase (docs/model.md,
- * "Integration").  RK4's order needs a right-hand side that is smooth within each step.  It is
- * not smooth at the stroke reversals (phase 0, pi), where the blade elements' velocities pass
- * through zero and the force ~ |V| V, nor at the edges of the flip windows, where the wing
- * rotation's ramp is only C2: no step crosses these phases.  The steps shrink towards the
- * reversals and the flip centres (where the wing passes 90 deg and the coefficients' 5-degree
- * tapers): broadly, and within a few degrees of phase further, for there the elements' angle
- * of attack sweeps through 0..90 deg as the flapping velocity falls to the body's. */
+/* Co-Simulation steps, chosen in the wingbeat phase (docs/model.md, "Integration").  A method's
+ * order needs a right-hand side that is smooth within each step.  It is not smooth at the stroke
+ * reversals (phase 0, pi), where the blade elements' velocities pass through zero and the force
+ * ~ |V| V, nor at the edges of the flip windows, where the wing rotation's ramp is only C2: no
+ * step crosses these phases.  The steps shrink towards the reversals and the flip centres (where
+ * the wing passes 90 deg and the coefficients' 5-degree tapers): broadly, and within a few
+ * degrees of phase further, for there the elements' angle of attack sweeps through 0..90 deg as
+ * the flapping velocity falls to the body's.  Within SMOOTH_DISTANCE of a reversal or flip centre
+ * the steps are RK4's; beyond it, where the elements' velocities stay away from zero, they are
+ * SMOOTH_STRETCH times longer and Dormand-Prince's (order 5), for the same error in fewer
+ * right-hand sides. */
 /* The phase step at distance d [rad] from the nearest stroke reversal or flip centre, as a
- * fraction of the largest, 2 pi / N: min(GRADE_BROAD + (1 - GRADE_BROAD) sin d, d / GRADE_NEAR),
- * but at least GRADE_MIN. */
+ * fraction of the largest RK4 step, 2 pi / N: min(GRADE_BROAD + (1 - GRADE_BROAD) sin d,
+ * d / GRADE_NEAR), but at least GRADE_MIN; SMOOTH_STRETCH times that beyond SMOOTH_DISTANCE. */
 #define GRADE_BROAD 0.3
 #define GRADE_NEAR 0.2   /* [rad] */
 #define GRADE_MIN 0.1
+#define SMOOTH_DISTANCE 0.1   /* [rad] */
+#define SMOOTH_STRETCH 2.5
 #define SLIVER 1e-3      /* a rough phase nearer than this fraction of the smallest step counts as reached */
 
 /* The phases in [0, 2 pi) where the right-hand side is not smooth: the two stroke reversals
@@ -683,8 +727,9 @@ static double half_period_distance(double p, double centre)
 }
 
 /* The next phase step from phase psi: graded as above, but no further than the next of the
- * rough phases, and half the way there if the step would end closer to it than that (no slivers). */
-static double phase_step(const ModelData *d, const double rough[6], double psi)
+ * rough phases, and half the way there if the step would end closer to it than that (no slivers).
+ * *smooth is 1 where the step is a smooth stretch's (Dormand-Prince), 0 where it is RK4's. */
+static double phase_step(const ModelData *d, const double rough[6], double psi, int *smooth)
 {
     const double largest = TWO_PI / d->integer[VR_steps_per_wingbeat], smallest = GRADE_MIN * largest;
     const double p0 = psi - TWO_PI * floor(psi / TWO_PI);  /* in [0, 2 pi) */
@@ -693,7 +738,8 @@ static double phase_step(const ModelData *d, const double rough[6], double psi)
     if (to_centre < distance) distance = to_centre;
     double grade = GRADE_BROAD + (1.0 - GRADE_BROAD) * sin(distance);
     if (distance / GRADE_NEAR < grade) grade = distance / GRADE_NEAR;
-    const double step = grade > GRADE_MIN ? largest * grade : smallest;
+    *smooth = distance >= SMOOTH_DISTANCE;
+    const double step = (grade > GRADE_MIN ? largest * grade : smallest) * (*smooth ? SMOOTH_STRETCH : 1.0);
 
     double next = INFINITY;
     for (int k = 0; k < 6; k++)
@@ -708,20 +754,21 @@ static double phase_step(const ModelData *d, const double rough[6], double psi)
 
 /* The work of one fmi2DoStep is bounded: at most MAX_SUBSTEPS internal steps, refused up front
  * when the estimate, SUBSTEPS_PER_PERIOD N per wingbeat at the larger of the commanded and the
- * filtered frequency (phase_step gives about 1.7 N) plus TRANSIENT_SUBSTEPS for a command being
+ * filtered frequency (phase_step gives about 0.9 N, at most about 1.35 N) plus TRANSIENT_SUBSTEPS for a command being
  * filtered in, and the damping's steps (below), exceeds it (1e6 steps are about 1 s of work,
- * 30 s of hover at the defaults). */
+ * about 70 s of hover at the defaults). */
 #define MAX_SUBSTEPS 1e6
 #define SUBSTEPS_PER_PERIOD 2.0
 #define TRANSIENT_SUBSTEPS 200.0   /* 4 ln(1e4 / SETTLED) steps of tau / 4, rounded up */
 
 /* The body's own aerodynamic damping sets a time scale that the wingbeat does not: with slow
- * flapping (a low frequency) RK4 steps of a wingbeat's fraction would exceed it and diverge.
+ * flapping (a low frequency) steps of a wingbeat's fraction would exceed it and diverge.
  * A blade element's force ~ rho A U^2 C changes with the body's velocity at a rate of at most
  * about rho A U C_MAX (C_MAX bounds C_L, C_D and their slopes), so the body's translational and
  * rotational eigenvalues are at most lambda = rho C_MAX U max(2 S / m, 2 sum A_k (|h| + r_k)^2 / I_min),
- * U the largest element speed; steps of at most 2 / lambda stay inside RK4's stability
- * interval (2.78 on the negative real axis).  At hover it lies far above the wingbeat's step. */
+ * U the largest element speed; steps of at most 2 / lambda stay inside the stability intervals
+ * of RK4 (2.78 on the negative real axis) and Dormand-Prince 5 (3.31).  At hover it lies far above
+ * the wingbeat's step. */
 #define C_MAX 4.0
 
 typedef struct {
@@ -768,6 +815,14 @@ static double damping_step(const DampingScale *ds, const double *x, const double
     return 4.0 / (ku + sqrt(ku * ku + 8.0 * k * accel));
 }
 
+/* 1 if every state of x is finite (x * 0 is 0 for a finite x, NaN otherwise) */
+static int states_finite(const double *x)
+{
+    double zero = 0.0;
+    for (int i = 0; i < N_STATES; i++) zero += x[i] * 0.0;
+    return zero == 0.0;
+}
+
 /* "u, w, q" into text: the states of x that are not finite */
 static void non_finite_states(const double *x, char *text, size_t size)
 {
@@ -779,8 +834,9 @@ static void non_finite_states(const double *x, char *text, size_t size)
 
 /* Each communication step of length h is covered exactly: a sub-step is cut to what is left
  * of it if it would end within 1e-9 of it or beyond, and to half of what is left if it would
- * leave less than that half (no sliver steps).  The time step never exceeds 1/(f N) with f
- * the larger of the commanded and the filtered frequency, nor tau / 4 while a command is being
+ * leave less than that half (no sliver steps).  The time step never exceeds 1/(f N) (on the
+ * smooth stretches SMOOTH_STRETCH / (f N)) with f the larger of the commanded and the filtered
+ * frequency, nor tau / 4 while a command is being
  * filtered in (the wings' rates then change on the time scale tau), nor the damping's bound.  The step is atomic: on
  * any refusal the instance keeps its values. */
 int model_step(ModelData *d, double h, ModelMessage *msg)
@@ -820,6 +876,7 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
     const double h_max = 1.0 / (f * N);
     rough_phases(d, rough);
     double left = h;
+    int have_k1 = 1;   /* k1 holds f(x) */
     for (long n = 1; left > 0.0; n++) {
         if (n > MAX_SUBSTEPS) {
             snprintf(msg->text, sizeof msg->text, "the communication step of %.17g s needed more than the limit of "
@@ -828,12 +885,14 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
         }
         WingClock clock;
         clock_start(d, x, &clock);
-        if (n > 1) {
-            memo[0].valid = 0;
-            rhs(d, x, k1, NULL, &memo[0]);
+        if (n > 1) {   /* the last step's end node holds the kinematics at the phase and filters here */
+            memo[0] = memo[END_NODE];
+            if (!have_k1) rhs(d, x, k1, NULL, &memo[0]);
         }
-        double dt = clock_time(&clock, phase_step(d, rough, x[S_wing_phase]));
-        if (dt > h_max) dt = h_max;
+        int smooth;
+        double dt = clock_time(&clock, phase_step(d, rough, x[S_wing_phase], &smooth));
+        const double dt_max = smooth ? SMOOTH_STRETCH * h_max : h_max;
+        if (dt > dt_max) dt = dt_max;
         const double dt_damping = damping_step(&damping, x, k1);
         if (dt > dt_damping) dt = dt_damping;
         if (clock.transient && dt > TRANSIENT_STEP * clock.tau) dt = TRANSIENT_STEP * clock.tau;
@@ -844,9 +903,9 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
                      "left of the communication step; the step is rejected and the state kept", dt, left);
             return -1;
         }
-        rk_step(d, &clock, x, k1, dt, memo);
-        non_finite_states(x, names, sizeof names);
-        if (names[0]) {
+        have_k1 = rk_step(d, smooth ? &DP5 : &RK4, &clock, x, k1, dt, memo);
+        if (!states_finite(x)) {
+            non_finite_states(x, names, sizeof names);
             snprintf(msg->text, sizeof msg->text,
                      "the state(s) %s became non-finite %.17g s into the step (the motion diverged); the step is "
                      "rejected and the state kept", names, h - left + dt);

@@ -164,8 +164,8 @@ STATE(aero_angular_impulse_x) STATE(aero_angular_impulse_y) STATE(aero_angular_i
 #define FMU_INTEGERS(INTEGER) \
 INTEGER(n_blade_elements, "n_blade_elements", parameter, fixed, exact, 8, 1, 64, \
         "Blade elements per wing (Gauss-Jacobi nodes, exact for the beta chord shape times a polynomial in span)") \
-INTEGER(steps_per_wingbeat, "steps_per_wingbeat", parameter, fixed, exact, 80, 4, 1000000, \
-        "Co-Simulation: RK4 steps per wingbeat period N: the largest internal step is 1/N of the wingbeat, graded finer towards stroke reversals and flip centres, about 1.7 N in all (docs/model.md); communication steps are subdivided")
+INTEGER(steps_per_wingbeat, "steps_per_wingbeat", parameter, fixed, exact, 72, 4, 1000000, \
+        "Co-Simulation step control N: RK4 steps of at most 1/N of the wingbeat, graded finer towards stroke reversals and flip centres, and beyond 0.1 rad of phase from them Dormand-Prince (order 5) steps 2.5 times longer; about 0.9 N steps per wingbeat in all (docs/model.md); communication steps are subdivided")
 
 /* BOOLEAN(id, name, causality, variability, initial, start, description) */
 #define FMU_BOOLEANS(BOOLEAN) \

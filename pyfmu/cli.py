@@ -613,7 +613,7 @@ def make_parser() -> argparse.ArgumentParser:
     species_option(s)
     s.add_argument("--fmu", metavar="PATH", help="use this FMU instead of building one for --species")
     s.add_argument("--interface", choices=("cs", "me"), default="cs",
-                   help="cs: Co-Simulation (the FMU's own RK4); me: Model Exchange (FMPy's CVode) (default cs)")
+                   help="cs: Co-Simulation (the FMU's own Runge-Kutta steps); me: Model Exchange (FMPy's CVode) (default cs)")
     s.add_argument("--trim", dest="trim", action="store_true", default=True,
                    help="start from the hover trim on the flapping orbit (the default)")
     s.add_argument("--no-trim", dest="trim", action="store_false",

@@ -171,7 +171,7 @@ def simulate(fmu: str | Path, stop_time: float, *, interface: str = "cs", start_
     """Simulate the InsectHover FMU and return the recorded variables.
 
     stop_time, start_time, output_interval  [s]
-    interface   "cs" (Co-Simulation, the FMU's RK4) or "me" (Model Exchange, FMPy's CVode)
+    interface   "cs" (Co-Simulation, the FMU's Runge-Kutta steps) or "me" (Model Exchange, FMPy's CVode)
     inputs      FMU input name -> constant, callable f(t), or (times, values) (linear in between)
     initial     initial body state (x, y, z [m], u, v, w [m/s], phi, theta, psi [rad],
                 p, q, r [rad/s]) and wing_phase [rad], set through the FMU parameters

@@ -154,7 +154,7 @@ def test_guid_changes_with_species(tmp_path, species):
 
 
 def test_cs_and_me_agree(fmu, species):
-    """20 wingbeats of free flight from a perturbed hover: CS (RK4, fine step) and ME (CVode,
+    """20 wingbeats of free flight from a perturbed hover: CS (its Runge-Kutta steps, fine) and ME (CVode,
     tight tolerance) agree to 1e-6 relative to each state's range."""
     stop = 20 / species.frequency
     initial = {"u": 0.02, "w": -0.01, "q": 5.0, "p": -3.0, "v": 0.01, "phi": 0.05}
@@ -172,7 +172,8 @@ def test_cs_and_me_agree(fmu, species):
 def test_cs_converges_with_internal_step(fmu, species):
     """CS results converge as the internal step shrinks.  The quasi-steady force ~ |V| V is not
     smooth where an element's velocity passes zero (at stroke reversal), so the order is below
-    RK4's four; the test asks for steady convergence to a 8192-step reference."""
+    RK4's four (and Dormand-Prince's five); the test asks for steady convergence to a 8192-step
+    reference."""
     stop = 20 / species.frequency
     kw = dict(output_interval=stop / 20, initial={"u": 0.02, "q": 5.0})
     ref = simulate(fmu, stop, steps_per_wingbeat=8192, **kw)
@@ -189,8 +190,8 @@ def test_cs_converges_with_internal_step(fmu, species):
 
 def test_cs_default_steps_reach_1e6(fmu, species):
     """At the default steps_per_wingbeat, 20 wingbeats of perturbed free flight stay within
-    1e-6 (relative to each state's range) of a 4096-step run: the phase-aligned, graded RK4
-    steps of docs/model.md ("Integration")."""
+    1e-6 (relative to each state's range) of a 4096-step run: the phase-aligned, graded RK4 and
+    Dormand-Prince steps of docs/model.md ("Integration")."""
     stop = 20 / species.frequency
     kw = dict(output_interval=stop / 20, initial={"u": 0.01, "q": 2.0})
     ref = simulate(fmu, stop, steps_per_wingbeat=4096, **kw)
@@ -201,7 +202,7 @@ def test_cs_default_steps_reach_1e6(fmu, species):
 
 
 def test_variable_communication_steps(fmu, species):
-    """Irregular communication steps give the same trajectory as regular ones (to the RK4 error)."""
+    """Irregular communication steps give the same trajectory as regular ones (to the integrator's error)."""
     from fmpy import extract, instantiate_fmu, read_model_description
     md = read_model_description(fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}

@@ -114,6 +114,8 @@ MUTANTS = [
     m("rk4-stage-weights", "fmu_src/model.c", "{1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0}",
       "{1.0 / 6.0, 2.0 / 3.0, 0.0, 1.0 / 6.0}",
       *FMU, "tests/test_unsteady.py::test_stroke_averages_agree_between_cs_and_me"),
+    m("dp5-result-weight", "fmu_src/model.c", "-2187.0 / 6784.0, 11.0 / 84.0, 0.0}",
+      "-2187.0 / 6784.0, 11.0 / 84.0 * 0.5, 0.0}", *FMU, "tests/test_standards.py::test_cs_converges_with_internal_step"),
     m("tethered-ignored", "fmu_src/model.c", "if (d->boolean[VR_tethered]) {", "if (0) {"),
     m("impulse-halved", "fmu_src/model.c", "dxs[S_aero_impulse_x + i] = force[i];", "dxs[S_aero_impulse_x + i] = 0.5 * force[i];"),
     m("command-filter-rate", "fmu_src/model.c", "dxs[FILTER0 + k] = (in[k] - xs[FILTER0 + k]) * inv_tau;",

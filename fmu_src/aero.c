@@ -21,6 +21,7 @@
  *   wake capture (a proxy): air moving with the previous half-stroke adds a stroke rate
  *     wake_rate to every element's velocity relative to the air. */
 #include <math.h>
+#include <string.h>
 #include "aero.h"
 
 #define DEG (M_PI / 180.0)
@@ -169,12 +170,35 @@ static double estrin7(const double *c, int s, double u)
     return (p01 + p23 * u2) + (p45 + p67 * u2) * u4;
 }
 
-/* C_L and C_D of piece i at u */
+/* C_L and C_D of piece i at u.  Where the compiler has vectors of two doubles, both at once
+ * (C_L and C_D interleaved in the table): the same operations in each lane as estrin7's. */
+#if defined(__GNUC__) && defined(__SSE2__)
+typedef double pair __attribute__((vector_size(16)));
+static pair load_pair(const double *p)
+{
+    pair v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+static void table_lift_drag(const CoefficientTable *tab, int i, double u, double *cl, double *cd)
+{
+    const double *c = &tab->lift_drag[i][0][0];
+    const double u2 = u * u, u4 = u2 * u2;
+    const pair vu = {u, u}, vu2 = {u2, u2}, vu4 = {u4, u4};
+    const pair p01 = load_pair(c) + load_pair(c + 2) * vu, p23 = load_pair(c + 4) + load_pair(c + 6) * vu;
+    const pair p45 = load_pair(c + 8) + load_pair(c + 10) * vu, p67 = load_pair(c + 12) + load_pair(c + 14) * vu;
+    const pair p = (p01 + p23 * vu2) + (p45 + p67 * vu2) * vu4;
+    *cl = p[0];
+    *cd = p[1];
+}
+#else
 static void table_lift_drag(const CoefficientTable *tab, int i, double u, double *cl, double *cd)
 {
     *cl = estrin7(&tab->lift_drag[i][0][0], 2, u);
     *cd = estrin7(&tab->lift_drag[i][0][1], 2, u);
 }
+#endif
 
 static double table_rotational(const CoefficientTable *tab, int i, double u)
 {

@@ -754,9 +754,9 @@ static double phase_step(const ModelData *d, const double rough[6], double psi, 
 
 /* The work of one fmi2DoStep is bounded: at most MAX_SUBSTEPS internal steps, refused up front
  * when the estimate, SUBSTEPS_PER_PERIOD N per wingbeat at the larger of the commanded and the
- * filtered frequency (phase_step gives about 0.9 N, at most about 1.35 N) plus TRANSIENT_SUBSTEPS for a command being
- * filtered in, and the damping's steps (below), exceeds it (1e6 steps are about 1 s of work,
- * about 70 s of hover at the defaults). */
+ * filtered frequency (phase_step gives about 0.9 N, at most about 1.35 N) plus
+ * TRANSIENT_SUBSTEPS for a command being filtered in, and the damping's steps (below), exceeds
+ * it (1e6 steps are about 1 s of work, about 70 s of hover at the defaults). */
 #define MAX_SUBSTEPS 1e6
 #define SUBSTEPS_PER_PERIOD 2.0
 #define TRANSIENT_SUBSTEPS 200.0   /* 4 ln(1e4 / SETTLED) steps of tau / 4, rounded up */
@@ -836,9 +836,9 @@ static void non_finite_states(const double *x, char *text, size_t size)
  * of it if it would end within 1e-9 of it or beyond, and to half of what is left if it would
  * leave less than that half (no sliver steps).  The time step never exceeds 1/(f N) (on the
  * smooth stretches SMOOTH_STRETCH / (f N)) with f the larger of the commanded and the filtered
- * frequency, nor tau / 4 while a command is being
- * filtered in (the wings' rates then change on the time scale tau), nor the damping's bound.  The step is atomic: on
- * any refusal the instance keeps its values. */
+ * frequency, nor tau / 4 while a command is being filtered in (the wings' rates then change on
+ * the time scale tau), nor the damping's bound.  The step is atomic: on any refusal the instance
+ * keeps its values. */
 int model_step(ModelData *d, double h, ModelMessage *msg)
 {
     double x[N_STATES], rough[6];

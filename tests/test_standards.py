@@ -188,12 +188,14 @@ def test_cs_converges_with_internal_step(fmu, species):
     assert err[1024] < 1e-7, err
 
 
-def test_cs_default_steps_reach_1e6(fmu, species):
-    """At the default steps_per_wingbeat, 20 wingbeats of perturbed free flight stay within
-    1e-6 (relative to each state's range) of a 4096-step run: the phase-aligned, graded RK4 and
-    Dormand-Prince steps of docs/model.md ("Integration")."""
+@pytest.mark.parametrize("initial", [{"u": 0.01, "q": 2.0}, {}], ids=["perturbed", "from-rest"])
+def test_cs_default_steps_reach_1e6(fmu, species, initial):
+    """At the default steps_per_wingbeat, 20 wingbeats of free flight (perturbed, as
+    bench/bench_fmu.py, and from rest) stay within 1e-6 (relative to each state's range) of a
+    4096-step run: the phase-aligned, graded RK4 and Dormand-Prince steps of docs/model.md
+    ("Integration")."""
     stop = 20 / species.frequency
-    kw = dict(output_interval=stop / 20, initial={"u": 0.01, "q": 2.0})
+    kw = dict(output_interval=stop / 20, initial=initial)
     ref = simulate(fmu, stop, steps_per_wingbeat=4096, **kw)
     run = simulate(fmu, stop, **kw)
     err = max(np.max(np.abs(run[s] - ref[s])) / np.max(np.abs(ref[s]))

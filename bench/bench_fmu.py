@@ -354,7 +354,7 @@ def part_numpy(s: Setup, speed: dict) -> dict:
               "FMU, FMU2Slave loop": speed["loop"] / s.periods,
               "FMU, one doStep (model alone)": speed["single"] / s.periods}
     print_table(["path", "wall per wingbeat [us]", "NumPy time / this"],
-                [[name, f"{v * 1e6:.1f}", f"{per_wb['NumPy RK4'] / v:.0f}x"] for name, v in per_wb.items()])
+                [[name, f"{v * 1e6:.1f}", f"{per_wb['NumPy'] / v:.0f}x"] for name, v in per_wb.items()])
     steps_one_beat, phase = 0, 0.0          # the phase steps of one wingbeat, no communication points
     while phase < 2.0 * np.pi * (1.0 - 1e-12):
         phase += nm.phase_step(model, phase)[0]

@@ -473,8 +473,8 @@ def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, 
     (the clock's Newton), RK4 near the reversals and flip centres, Dormand-Prince on the smooth
     stretches; at most h_max = 1/(f N) (SMOOTH_STRETCH h_max on the smooth stretches) with
     f = max(frequency command, filtered frequency) at the start, the damping's step, tau/4 while
-    a command is filtered in; all of what is left of h if within 1e-9 of it and half of it if
-    more than half.  Returns (new state, number of sub-steps, right-hand sides evaluated)."""
+    a command is filtered in (RK4 where either of these sets the step); all of what is left of h
+    if within 1e-9 of it and half of it if more than half.  Returns (new state, number of sub-steps, right-hand sides evaluated)."""
     f_max = max(model.commands[0], x[I_FILTER][0])
     h_max = 1.0 / (f_max * model.steps_per_wingbeat)
     left, n, n_rhs = h, 0, 0
@@ -482,9 +482,12 @@ def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, 
         clock = Clock(float(x[I_PHASE]), x[I_FILTER].copy(), model.commands, model.command_time_constant)
         k1 = f(x)
         dpsi, smooth = phase_step(model, x[I_PHASE])
-        dt = min(clock.time_for(dpsi), h_max * (SMOOTH_STRETCH if smooth else 1.0), damping_step(model, x, k1, f_max))
-        if clock.transient:
-            dt = min(dt, 0.25 * model.command_time_constant)
+        dt = min(clock.time_for(dpsi), h_max * (SMOOTH_STRETCH if smooth else 1.0))
+        dt_damping = damping_step(model, x, k1, f_max)
+        if dt > dt_damping:          # the damping, not the wingbeat, sets the step: RK4
+            dt, smooth = dt_damping, False
+        if clock.transient and dt > 0.25 * model.command_time_constant:
+            dt, smooth = 0.25 * model.command_time_constant, False
         if dt >= left * (1.0 - 1e-9):
             dt = left
         elif dt > 0.5 * left:

@@ -695,7 +695,7 @@ static int rk_step(const ModelData *d, const ButcherTableau *bt, const WingClock
  * the flapping velocity falls to the body's.  Within SMOOTH_DISTANCE of a reversal or flip centre
  * the steps are RK4's; beyond it, where the elements' velocities stay away from zero, they are
  * SMOOTH_STRETCH times longer and Dormand-Prince's (order 5), for the same error in fewer
- * right-hand sides. */
+ * right-hand sides (RK4's again where the damping or a command's filter shortens the step). */
 /* The phase step at distance d [rad] from the nearest stroke reversal or flip centre, as a
  * fraction of the largest RK4 step, 2 pi / N: min(GRADE_BROAD + (1 - GRADE_BROAD) sin d,
  * d / GRADE_NEAR), but at least GRADE_MIN; SMOOTH_STRETCH times that beyond SMOOTH_DISTANCE. */
@@ -893,9 +893,16 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
         double dt = clock_time(&clock, phase_step(d, rough, x[S_wing_phase], &smooth));
         const double dt_max = smooth ? SMOOTH_STRETCH * h_max : h_max;
         if (dt > dt_max) dt = dt_max;
+        /* where the damping or a command's filter, not the wingbeat, sets the step, RK4's stages suffice */
         const double dt_damping = damping_step(&damping, x, k1);
-        if (dt > dt_damping) dt = dt_damping;
-        if (clock.transient && dt > TRANSIENT_STEP * clock.tau) dt = TRANSIENT_STEP * clock.tau;
+        if (dt > dt_damping) {
+            dt = dt_damping;
+            smooth = 0;
+        }
+        if (clock.transient && dt > TRANSIENT_STEP * clock.tau) {
+            dt = TRANSIENT_STEP * clock.tau;
+            smooth = 0;
+        }
         if (dt >= left * (1.0 - 1e-9)) dt = left;
         else if (dt > 0.5 * left) dt = 0.5 * left;
         if (!(dt > 0.0) || left - dt == left) {

@@ -61,13 +61,17 @@ def law_arrays(controller: StateFeedback | OutputFeedback) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
-# Controller.fmu: the law (fmu_src/controller/) behind the plant's generic FMI glue (fmu_src/).
+# Controller.fmu: the law (fmu_src/controller/) behind the plant's generic FMI glue (fmu_src/),
+# FMI 2.0 or 3.0 from the same sources, built by fmu_src/controller/CMakeLists.txt.
 
-GLUE_SOURCES = ("fmi_instance.c", "fmi2Functions.c")
+GLUE_SOURCES = ("fmi_instance.c",)
 GLUE_HEADERS = ("fmi_instance.h", "fmi_states.h", "names.h")
 CONTROLLER_SOURCES = ("model.c", "controller_law.c")
 CONTROLLER_HEADERS = ("model.h", "controller_law.h")
-FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+# binaries/<platform> of the native (linux) and the cross-built Windows binary, per FMI version
+PLATFORMS = {2: ("linux64", "win64"), 3: ("x86_64-linux", "x86_64-windows")}
 
 
 def _c_number(x: float) -> str:
@@ -135,78 +139,93 @@ def _variables_header(arrays: dict, params) -> str:
     return "\n".join(lines)
 
 
-def _model_description(arrays: dict, params, guid: str, sources) -> str:
-    from xml.sax.saxutils import quoteattr
-    ns = arrays["n_states"]
-    v, vr = [], 0
-    for s, y in zip(arrays["states"], arrays["reference"]):
-        v.append(f'  <ScalarVariable name="{s}" valueReference="{vr}" causality="input" variability="continuous" '
-                 f'description="the plant output {s} (SI)"><Real start="{_xml_number(y)}"/></ScalarVariable>')
-        vr += 1
-    outputs = []
-    for name, u in [("frequency", arrays["trim_frequency"]), *zip(arrays["inputs"], arrays["trim"])]:
-        v.append(f'  <ScalarVariable name="{name}" valueReference="{vr}" causality="output" variability="discrete" '
-                 f'initial="calculated" description="command to the plant input {name} (SI)"><Real/></ScalarVariable>')
-        vr += 1
-        outputs.append(len(v))
-    for cid, name, value, desc in params:
-        v.append(f'  <ScalarVariable name="{name}" valueReference="{vr}" causality="parameter" variability="fixed" '
-                 f'initial="exact" description={quoteattr(desc)}><Real start="{_xml_number(value)}"/></ScalarVariable>')
-        vr += 1
-    deps = " ".join(str(i + 1) for i in range(ns)) if arrays["delay"] == 0 else ""
-    unknowns = "\n".join(f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in outputs)
-    files = "\n".join(f'      <File name="{f}"/>' for f in sources)
-    return f'''<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="Controller" guid="{guid}"
-  description="An InsectHover controller file's discrete law (docs/controller_file.md): samples its inputs every sample_time from the start time, releases each command delay later"
-  version="0.1.0" generationTool="InsectHover design/export.py" variableNamingConvention="structured" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="Controller" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true" canBeInstantiatedOnlyOncePerProcess="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
-    <SourceFiles>
-{files}
-    </SourceFiles>
-  </CoSimulation>
-  <LogCategories>
+DESCRIPTION = ("An InsectHover controller file's discrete law (docs/controller_file.md): samples its inputs every "
+               "sample_time from the start time, releases each command delay later")
+LOG_CATEGORIES = """  <LogCategories>
     <Category name="logStatusWarning"/>
     <Category name="logStatusDiscard"/>
     <Category name="logStatusError"/>
     <Category name="logStatusFatal"/>
     <Category name="logCalls"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0" stepSize="{_xml_number(arrays["sample_time"])}"/>
-  <ModelVariables>
-{chr(10).join(v)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-{unknowns}
-    </Outputs>
-    <InitialUnknowns>
-{unknowns}
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-'''
+  </LogCategories>"""
+CAPABILITIES = {
+    2: 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true" '
+       'canBeInstantiatedOnlyOncePerProcess="false" providesDirectionalDerivative="false" '
+       'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"',
+    3: 'canGetAndSetFMUState="true" canSerializeFMUState="true" canBeInstantiatedOnlyOncePerProcess="false" '
+       'providesDirectionalDerivatives="false" providesAdjointDerivatives="false" '
+       'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" '
+       'hasEventMode="false" providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"'}
 
 
-def export_controller(path, out_dir=".", settings: dict | None = None, sanitize: bool = False) -> Path:
-    """Controller.fmu (FMI 2.0 Co-Simulation, compiled from C here) of the controller file at
-    path, in out_dir; settings {parameter name: value} override the file's numbers (names as in
-    its modelDescription.xml: delay, sample_time, A[1,2], ...).  Returns the FMU's path.
-    Needs a C compiler (cc)."""
-    import hashlib
-    import shutil
-    import subprocess
-    import tempfile
-    import zipfile
+def _model_description(arrays: dict, params, guid: str, sources, fmi_version: int = 2) -> str:
+    """modelDescription.xml of Controller.fmu, FMI 2.0 or 3.0 with the same variables (names,
+    value references, causality, variability, start values): value references in the order of
+    controller_variables.h (inputs, outputs, parameters), FMI 3's time after them (model.h)."""
+    from xml.sax.saxutils import quoteattr
+    v3 = fmi_version == 3
+    rows = []    # (name, causality, variability, initial, start, description)
+    for s, y in zip(arrays["states"], arrays["reference"]):
+        rows.append((s, "input", "continuous", None, y, f"the plant output {s} (SI)"))
+    for name in ["frequency", *arrays["inputs"]]:
+        rows.append((name, "output", "discrete", "calculated", None, f"command to the plant input {name} (SI)"))
+    for _, name, value, desc in params:
+        rows.append((name, "parameter", "fixed", "exact", value, desc))
+    variables = []
+    if v3:
+        variables.append(f'    <Float64 name="time" valueReference="{len(rows)}" causality="independent" '
+                         f'variability="continuous" description="Simulation time [s]"/>')
+    for vr, (name, causality, variability, initial, start, desc) in enumerate(rows):
+        attrs = (f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
+                 + (f' initial="{initial}"' if initial else "") + f" description={quoteattr(desc)}")
+        if v3:
+            variables.append(f"    <Float64 {attrs}" + (f' start="{_xml_number(start)}"' if start is not None else "")
+                             + "/>")
+        else:
+            variables.append(f"    <ScalarVariable {attrs}>"
+                             + (f'<Real start="{_xml_number(start)}"/>' if start is not None else "<Real/>")
+                             + "</ScalarVariable>")
+    outputs = [vr for vr, row in enumerate(rows) if row[1] == "output"]
+    # with no delay a command depends on the inputs at its sample (direct feedthrough): FMI 2
+    # names them by 1-based index, FMI 3 by value reference (the inputs come first: the same here)
+    inputs = range(arrays["n_states"])
+    if arrays["delay"] == 0:
+        deps = " ".join(str(vr if v3 else vr + 1) for vr in inputs)
+    else:
+        deps = ""
+    if v3:
+        structure = "\n".join([*(f'    <Output valueReference="{vr}" dependencies="{deps}"/>' for vr in outputs),
+                               *(f'    <InitialUnknown valueReference="{vr}" dependencies="{deps}"/>' for vr in outputs)])
+        interface = f'  <CoSimulation modelIdentifier="Controller" {CAPABILITIES[3]}/>'
+        root = (f'<fmiModelDescription fmiVersion="3.0" modelName="Controller" instantiationToken="{guid}"\n'
+                f'  description="{DESCRIPTION}"\n'
+                f'  version="0.1.0" generationTool="InsectHover design/export.py" variableNamingConvention="structured">')
+    else:
+        unknowns = "\n".join(f'      <Unknown index="{vr + 1}" dependencies="{deps}"/>' for vr in outputs)
+        structure = f"    <Outputs>\n{unknowns}\n    </Outputs>\n    <InitialUnknowns>\n{unknowns}\n    </InitialUnknowns>"
+        files = "\n".join(f'      <File name="{f}"/>' for f in sources)
+        interface = (f'  <CoSimulation modelIdentifier="Controller" {CAPABILITIES[2]}>\n'
+                     f'    <SourceFiles>\n{files}\n    </SourceFiles>\n  </CoSimulation>')
+        root = (f'<fmiModelDescription fmiVersion="2.0" modelName="Controller" guid="{guid}"\n'
+                f'  description="{DESCRIPTION}"\n'
+                f'  version="0.1.0" generationTool="InsectHover design/export.py" variableNamingConvention="structured" '
+                f'numberOfEventIndicators="0">')
+    return "\n".join(['<?xml version="1.0" encoding="UTF-8"?>', root, interface, LOG_CATEGORIES,
+                      f'  <DefaultExperiment startTime="0" stepSize="{_xml_number(arrays["sample_time"])}"/>',
+                      "  <ModelVariables>", *variables, "  </ModelVariables>",
+                      "  <ModelStructure>", structure, "  </ModelStructure>", "</fmiModelDescription>", ""])
 
-    from pyfmu.paths import project_root
 
-    from .controller import load_controller
+def _build_description(sources) -> str:
+    """FMI 3.0's sources/buildDescription.xml: the C files an importer compiles."""
+    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in sources)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            '  <BuildConfiguration modelIdentifier="Controller">\n    <SourceFileSet language="C99">\n'
+            f'{files}\n    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n')
 
-    ctrl = load_controller(path)
-    arrays = law_arrays(ctrl)
-    arrays["trim_frequency"] = float(ctrl.trim_inputs["frequency"])
-    params = parameter_table(arrays)
+
+def _apply_settings(arrays: dict, params: list, settings: dict | None) -> None:
+    """--set NAME=VALUE over the file's numbers, in place; ControllerError names a bad one."""
     names = {p[1]: k for k, p in enumerate(params)}
     for name, value in (settings or {}).items():
         if name not in names:
@@ -222,41 +241,84 @@ def export_controller(path, out_dir=".", settings: dict | None = None, sanitize:
         params[names[name]] = (cid, n, value, desc)
         if name in ("delay", "sample_time", "sampling_phase"):
             arrays[name] = value
+
+
+def export_controller(path, out_dir=".", settings: dict | None = None, sanitize: bool = False,
+                      fmi_version: int = 2, win64: bool = False, progress=None) -> Path:
+    """Controller.fmu (Co-Simulation; FMI 2.0, or FMI 3.0 with fmi_version=3) of the controller
+    file at path, in out_dir; settings {parameter name: value} override the file's numbers
+    (names as in its modelDescription.xml: delay, sample_time, A[1,2], ...).  The binary is
+    built by fmu_src/controller/CMakeLists.txt, which the FMU's sources/ carry; win64 adds the
+    Windows binary cross-built with mingw-w64 (x86_64-w64-mingw32-gcc); sanitize builds the
+    native binary with ASan+UBSan.  Returns the FMU's path.  Needs CMake and a C compiler;
+    pyfmu.build.BuildError when a build fails or mingw-w64 is absent."""
+    import hashlib
+    import os
+    import shutil
+    import tempfile
+
+    from pyfmu.build import MINGW, BuildError, _run, cmake_executable
+    from pyfmu.paths import project_root
+
+    from .controller import load_controller
+
+    if fmi_version not in (2, 3):
+        raise ControllerError(f"fmi_version = {fmi_version!r}: use 2 or 3")
+    say = progress or (lambda msg: None)
+    ctrl = load_controller(path)
+    arrays = law_arrays(ctrl)
+    arrays["trim_frequency"] = float(ctrl.trim_inputs["frequency"])
+    params = parameter_table(arrays)
+    _apply_settings(arrays, params, settings)
+    cmake = cmake_executable()
+    mingw = shutil.which(MINGW) if win64 else None
+    if win64 and mingw is None:
+        raise BuildError(f"--win64: {MINGW} not found: install mingw-w64 (apt-get install gcc-mingw-w64-x86-64)")
     src = project_root() / "fmu_src"
+    fmi = f"fmi{fmi_version}"
+    glue = (*GLUE_SOURCES, f"{fmi}Functions.c", *GLUE_HEADERS)
+    own = (*CONTROLLER_SOURCES, *CONTROLLER_HEADERS, "CMakeLists.txt")
+    header = _variables_header(arrays, params)
+    guid_hash = hashlib.md5(f"fmi={fmi_version}\n".encode() + header.encode()
+                            + b"".join((src / f).read_bytes() for f in glue)
+                            + b"".join((src / "controller" / f).read_bytes() for f in own)).hexdigest()
+    guid = "{%s-%s-%s-%s-%s}" % (guid_hash[:8], guid_hash[8:12], guid_hash[12:16], guid_hash[16:20], guid_hash[20:32])
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    header = _variables_header(arrays, params)
-    guid_hash = hashlib.md5(header.encode() + b"".join((src / f).read_bytes() for f in GLUE_SOURCES + GLUE_HEADERS)
-                            + b"".join((src / "controller" / f).read_bytes()
-                                       for f in CONTROLLER_SOURCES + CONTROLLER_HEADERS)).hexdigest()
-    guid = "{%s-%s-%s-%s-%s}" % (guid_hash[:8], guid_hash[8:12], guid_hash[12:16], guid_hash[16:20], guid_hash[20:32])
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(prefix="insecthover-controller-") as tmp:
         stage = Path(tmp) / "fmu"
         sources = stage / "sources"
-        (sources / "fmi2").mkdir(parents=True)
+        (sources / fmi).mkdir(parents=True)
         # one flat directory: the glue's #include "model.h" finds the controller's model.h
-        for f in GLUE_SOURCES + GLUE_HEADERS:
+        for f in glue:
             shutil.copy(src / f, sources / f)
-        for f in CONTROLLER_SOURCES + CONTROLLER_HEADERS:
+        for f in own:
             shutil.copy(src / "controller" / f, sources / f)
-        for f in FMI2_HEADERS:
-            shutil.copy(src / "fmi2" / f, sources / "fmi2" / f)
+        for f in FMI_HEADERS[fmi_version]:
+            shutil.copy(src / fmi / f, sources / fmi / f)
         (sources / "controller_variables.h").write_text(header)
         (sources / "guid.h").write_text(f'#define INSECT_GUID "{guid}"\n')
-        c_files = [*GLUE_SOURCES, *CONTROLLER_SOURCES]
-        (stage / "modelDescription.xml").write_text(_model_description(arrays, params, guid, c_files))
-        binaries = stage / "binaries" / "linux64"
-        binaries.mkdir(parents=True)
-        flags = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer"] if sanitize else []
-        cmd = ["cc", "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
-               "-Wno-unused-parameter", *flags, "-I", str(sources), *[str(sources / f) for f in c_files],
-               "-o", str(binaries / "Controller.so"), "-lm"]
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode:
-            raise RuntimeError(f"export_controller: compiling Controller.fmu failed:\n{done.stderr}")
+        c_files = [*GLUE_SOURCES, f"{fmi}Functions.c", *CONTROLLER_SOURCES]
+        if fmi_version == 3:
+            (sources / "buildDescription.xml").write_text(_build_description(c_files))
+        (stage / "modelDescription.xml").write_text(_model_description(arrays, params, guid, c_files, fmi_version))
+        if win64:
+            say(f"cross-building the Windows binary with {mingw}")
+            cross = Path(tmp) / "build-win64"
+            _run([cmake, "-S", str(sources), "-B", str(cross), "-DCMAKE_BUILD_TYPE=Release",
+                  "-DCMAKE_SYSTEM_NAME=Windows", f"-DCMAKE_C_COMPILER={mingw}"])
+            _run([cmake, "--build", str(cross), "--target", "Controller"])
+            target = stage / "binaries" / PLATFORMS[fmi_version][1]
+            target.mkdir(parents=True)
+            shutil.copy(cross / "Controller.dll", target / "Controller.dll")
+        say("compiling Controller.fmu")
+        native = Path(tmp) / "build"
+        _run([cmake, "-S", str(sources), "-B", str(native), "-DCMAKE_BUILD_TYPE=Release",
+              f"-DCONTROLLER_SANITIZE={'ON' if sanitize else 'OFF'}"])
+        _run([cmake, "--build", str(native)])
         fmu = out_dir / "Controller.fmu"
-        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-            for f in sorted(stage.rglob("*")):
-                if f.is_file():
-                    z.write(f, f.relative_to(stage).as_posix())
+        staged = out_dir / f".Controller.fmu.{os.getpid()}"   # into place atomically
+        shutil.copyfile(native / "Controller.fmu", staged)
+        os.replace(staged, fmu)
+    say(f"wrote {fmu}")
     return fmu

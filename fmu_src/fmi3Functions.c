@@ -1,4 +1,5 @@
-/* FMI 3.0 glue for the InsectHover model (Model Exchange and Co-Simulation).
+/* FMI 3.0 glue for the InsectHover model (Model Exchange and Co-Simulation) and, with
+ * fmu_src/controller/model.h, for Controller.fmu (Co-Simulation only).
  *
  * The same model and the same generic glue (fmi_instance.h, fmi_states.h) as FMI 2.0; the
  * variables are scalars (Float64, Int32, Boolean) with the FMI 2 names and value references
@@ -9,7 +10,16 @@
 #include "fmi_instance.h"
 #include "guid.h"
 
-#define TIME_VR 3000u   /* the independent variable (modelDescription.xml) */
+/* the independent variable's value reference (modelDescription.xml); a model may place it */
+#ifndef MODEL_TIME_VR
+#define MODEL_TIME_VR 3000u
+#endif
+#define TIME_VR MODEL_TIME_VR
+
+/* a model without continuous states (model.h) says so: Co-Simulation only */
+#ifndef MODEL_HAS_MODEL_EXCHANGE
+#define MODEL_HAS_MODEL_EXCHANGE 1
+#endif
 
 #define BEGIN(F) \
     Instance *inst = (Instance *)instance; \
@@ -59,6 +69,11 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3LogMessageCallback logMessage)
 {
     (void)resourcePath; (void)visible;
+    if (!MODEL_HAS_MODEL_EXCHANGE) {
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                                   "fmi3InstantiateModelExchange: this FMU is Co-Simulation only");
+        return NULL;
+    }
     return instantiate(instanceName, instantiationToken, INTERFACE_ME, loggingOn, instanceEnvironment, logMessage);
 }
 

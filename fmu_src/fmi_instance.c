@@ -362,7 +362,10 @@ Status instance_set_integers(Instance *inst, FmiFunction fn, const unsigned vr[]
         ModelMessage m;
         if (model_check_integer(vr[i], value[i], &m)) return instance_error(inst, fn, "%s", m.text);
     }
-    for (size_t i = 0; i < nvr; i++) inst->d.integer[integer_index(vr[i])] = value[i];
+    for (size_t i = 0; i < nvr; i++) {
+        const int k = integer_index(vr[i]);   /* >= 0 (checked): the test tells the compiler so */
+        if (k >= 0) inst->d.integer[k] = value[i];
+    }
     if (nvr > 0) inst->current = inst->prepared = 0;
     return STATUS_OK;
 }
@@ -371,7 +374,10 @@ Status instance_set_booleans(Instance *inst, FmiFunction fn, const unsigned vr[]
 {
     CHECK_ARRAYS(value);
     if (check_parameter_refs(inst, fn, vr, nvr, boolean_index) != STATUS_OK) return STATUS_ERROR;
-    for (size_t i = 0; i < nvr; i++) inst->d.boolean[boolean_index(vr[i])] = value[i] ? 1 : 0;
+    for (size_t i = 0; i < nvr; i++) {
+        const int k = boolean_index(vr[i]);
+        if (k >= 0) inst->d.boolean[k] = value[i] ? 1 : 0;
+    }
     if (nvr > 0) inst->current = inst->prepared = 0;
     return STATUS_OK;
 }
@@ -423,11 +429,12 @@ Status instance_get_derivatives(Instance *inst, FmiFunction fn, double dx[], siz
 {
     if (instance_check_count(inst, fn, nx, N_STATES, dx, "nx") != STATUS_OK) return STATUS_ERROR;
     if (make_current(inst, fn) != STATUS_OK) return STATUS_ERROR;
-    for (size_t i = 0; i < nx; i++)
+    /* nx == N_STATES (checked); the constant bound: a model without states has no loop */
+    for (int i = 0; i < N_STATES; i++)
         if (!isfinite(inst->d.real[VR_der_x + i]))
             return instance_error(inst, fn, "der(%s) = %g is not finite (the model cannot evaluate it at this state and input)",
                                   model_real_name(STATE_VR[i]), inst->d.real[VR_der_x + i]);
-    for (size_t i = 0; i < nx; i++) dx[i] = inst->d.real[VR_der_x + i];
+    for (int i = 0; i < N_STATES; i++) dx[i] = inst->d.real[VR_der_x + i];
     return STATUS_OK;
 }
 

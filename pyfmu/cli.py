@@ -1,6 +1,7 @@
 """``hoverfmu``: a thin command line over the pyfmu API.
 
     hoverfmu build [--species S] [--out DIR] [--fmi 3] [--win64]   last line: path of the .fmu
+    hoverfmu export CONTROLLER.json [--out DIR] [--fmi 3] [--win64] [--set NAME=VALUE ...]   last line: Controller.fmu
     hoverfmu simulate [--species S] [--wingbeats N] [--no-trim] [--set NAME=VALUE ...] [--inputs CSV] [--csv F] [--plot F]
     hoverfmu info [--species S | --fmu PATH]
     hoverfmu trim | derivatives | linearize | modes | floquet | fct  [--species S] [--json] [--plot F]
@@ -561,15 +562,14 @@ def cmd_fly(args) -> int:
 
 def cmd_export(args) -> int:
     from design.export import export_controller
-    if args.fmi != 2:
-        raise ValueError("export: --fmi 3 is not done yet (Controller.fmu is FMI 2.0 Co-Simulation)")
     settings = {}
     for item in args.set or []:
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise ValueError(f"--set {item!r}: expected NAME=VALUE")
         settings[name.strip()] = value.strip()
-    print(export_controller(args.controller, args.out, settings))
+    print(export_controller(args.controller, args.out, settings, fmi_version=args.fmi, win64=args.win64,
+                            progress=lambda m: print(f"[export] {m}")))
     return 0
 
 
@@ -755,11 +755,13 @@ def make_parser() -> argparse.ArgumentParser:
     fl.add_argument("--out", default="fly.json", help="controller JSON to write (default fly.json)")
     fl.set_defaults(func=cmd_fly)
 
-    ex = sub.add_parser("export", help="the controller file as Controller.fmu (FMI 2.0 Co-Simulation, from C; "
-                                       "prints its path last)")
+    ex = sub.add_parser("export", help="the controller file as Controller.fmu (FMI 2.0 or 3.0 Co-Simulation, from "
+                                       "C, built with CMake; prints its path last)")
     ex.add_argument("controller", help="controller JSON (docs/controller_file.md)")
     ex.add_argument("--out", default=".", help="directory to write Controller.fmu into (default .)")
-    ex.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (only 2 is done)")
+    ex.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMU (default 2)")
+    ex.add_argument("--win64", action="store_true",
+                    help="also cross-build the Windows binary with mingw-w64 (x86_64-w64-mingw32-gcc)")
     ex.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="override a parameter of Controller.fmu (e.g. delay=0.005, A[1,2]=0.1); repeatable")
     ex.set_defaults(func=cmd_export)

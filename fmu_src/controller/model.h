@@ -44,7 +44,8 @@ typedef struct {
 } ModelMessage;
 
 #define MODEL_SET_HINT(vr) ""
-#define MODEL_HAS_MODEL_EXCHANGE 0   /* fmi2Instantiate refuses Model Exchange */
+#define MODEL_HAS_MODEL_EXCHANGE 0   /* fmi2Instantiate and fmi3InstantiateModelExchange refuse it */
+#define MODEL_TIME_VR ((unsigned)N_REALS)   /* FMI 3's independent time: after the Reals */
 
 void model_set_start_values(ModelData *d);
 const char *model_real_name(unsigned vr);

@@ -130,8 +130,8 @@ def test_cmake_rebuilds_the_fmu_from_its_sources(exported, version, tmp_path):
 def test_cmake_outside_an_exported_fmu_says_what_to_configure(tmp_path):
     """Configured on fmu_src/controller itself (no generated controller_variables.h), CMake stops
     with a message that names the missing file and the way to get it."""
-    done = subprocess.run(["cmake", "-S", str(ROOT / "fmu_src" / "controller"), "-B", str(tmp_path / "b"),
-                           "-DCONTROLLER_FMI_VERSION=2"], capture_output=True, text=True, timeout=300)
+    done = subprocess.run(["cmake", "-S", str(ROOT / "fmu_src" / "controller"), "-B", str(tmp_path / "b")],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode != 0
     assert "controller_variables.h is missing" in done.stderr and "hoverfmu export" in done.stderr, done.stderr
 

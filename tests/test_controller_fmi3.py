@@ -287,3 +287,57 @@ def test_cli_export_fmi3(lqr_file, tmp_path):
     assert path == str(tmp_path / "Controller.fmu")
     _, v = variables(path)
     assert v["delay"][4] == 0.004 and "time" in v
+
+
+def test_fmpy_simulate_fmu_holds_the_trim_at_the_reference(controllers):
+    """FMPy's own master (fmpy.simulate_fmu, its default inputs: the start values, i.e. the
+    reference): the deviation is zero, so each command is its trim exactly, in FMI 2 and 3."""
+    from fmpy import simulate_fmu
+    results = {}
+    for version, path in controllers.items():
+        md = read_model_description(str(path))
+        start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+        T = start["sample_time"]
+        res = simulate_fmu(str(path), stop_time=10 * T, output_interval=T / 4)
+        outs = [v.name for v in md.modelVariables if v.causality == "output"]
+        trim_names = ["frequency"] + [f"trim[{i + 1}]" for i in range(len(outs) - 1)]
+        for name, trim in zip(outs, trim_names):
+            want = start["trim_frequency"] if name == "frequency" else start[trim]
+            assert np.all(res[name] == want), (version, name)
+        results[version] = res
+    assert np.array_equal(results[2]["time"], results[3]["time"]) and len(results[2]["time"]) == 41
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_listed_sources_build_a_binary_with_the_plants_exports(controllers, fmu, plant3, version, tmp_path):
+    """The C files the FMU lists (FMI 2: <SourceFiles>, FMI 3: sources/buildDescription.xml)
+    compile alone with plain gcc into a binary that exports exactly the plant's FMI functions
+    of that version (every function of the interface, nothing else)."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.skip("gcc not found")
+    path = controllers[version]
+    with zipfile.ZipFile(path) as z:
+        z.extractall(tmp_path / "fmu")
+        if version == 3:
+            listed = ET.fromstring(z.read("sources/buildDescription.xml")).iter("SourceFile")
+        else:
+            listed = ET.fromstring(z.read("modelDescription.xml")).find("CoSimulation/SourceFiles")
+        files = [f.get("name") for f in listed]
+    src = tmp_path / "fmu" / "sources"
+    so = tmp_path / "rebuilt.so"
+    subprocess.run([gcc, "-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
+                    "-Wno-unused-parameter", "-Werror", "-I", str(src), *[str(src / f) for f in files], "-o", str(so),
+                    "-lm"], check=True, capture_output=True)
+
+    def exports(binary):
+        out = subprocess.run(["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True,
+                             check=True).stdout
+        return {line.split()[-1] for line in out.splitlines() if line.strip()}
+
+    with zipfile.ZipFile(fmu if version == 2 else plant3) as z:
+        plant_so = tmp_path / "plant.so"
+        plant_so.write_bytes(z.read(f"binaries/{'linux64' if version == 2 else 'x86_64-linux'}/InsectHover.so"))
+    names = exports(so)
+    assert names and names == exports(plant_so)
+    assert all(n.startswith(f"fmi{version}") for n in names)

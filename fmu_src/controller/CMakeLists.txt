@@ -12,6 +12,13 @@ cmake_minimum_required(VERSION 3.16)
 project(Controller LANGUAGES C)
 
 set(src "${CMAKE_CURRENT_SOURCE_DIR}")
+# the variables table is generated per controller file: only an exported FMU's sources/ have it
+foreach(f controller_variables.h guid.h controller_law.c model.c fmi_instance.c)
+  if(NOT EXISTS "${src}/${f}")
+    message(FATAL_ERROR "${src}/${f} is missing: configure the sources/ of a Controller.fmu written by "
+                        "`hoverfmu export`")
+  endif()
+endforeach()
 if(EXISTS "${src}/fmi2Functions.c" AND NOT EXISTS "${src}/fmi3Functions.c")
   set(default_fmi 2)
 elseif(EXISTS "${src}/fmi3Functions.c" AND NOT EXISTS "${src}/fmi2Functions.c")
@@ -24,12 +31,6 @@ if(NOT CONTROLLER_FMI_VERSION MATCHES "^[23]$")
   message(FATAL_ERROR "CONTROLLER_FMI_VERSION must be 2 or 3 (the sources carry fmi2Functions.c or fmi3Functions.c), "
                       "not '${CONTROLLER_FMI_VERSION}'")
 endif()
-foreach(f controller_variables.h guid.h controller_law.c model.c fmi_instance.c)
-  if(NOT EXISTS "${src}/${f}")
-    message(FATAL_ERROR "${src}/${f} is missing: configure the sources/ of a Controller.fmu written by "
-                        "`hoverfmu export`")
-  endif()
-endforeach()
 get_filename_component(parent "${src}" DIRECTORY)
 set(CONTROLLER_FMU_DIR "${parent}" CACHE PATH "The unzipped Controller.fmu (modelDescription.xml, binaries/)")
 option(CONTROLLER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)

@@ -132,8 +132,9 @@ def test_fmi3_has_the_fmi2_variables(controllers):
 
 def test_fmi3_outputs_equal_fmi2_bit_for_bit(controllers):
     """The same random inputs at irregular communication points (steps of T/8, T/3, 2.5 T and
-    T/8 again: samples on and off the points, one step over several sample times), an FMU
-    state restored: the FMI 3 outputs equal FMI 2's bit for bit, and they move."""
+    T/8 again: samples on and off the points, one step over several sample times), then an FMU
+    state restored and read with other inputs: the FMI 3 outputs equal FMI 2's bit for bit,
+    and they move; FMI 3's time reads the last communication point."""
     runs = {}
     for version, path in controllers.items():
         s = Slave(path, f"c{version}")
@@ -152,7 +153,9 @@ def test_fmi3_outputs_equal_fmi2_bit_for_bit(controllers):
                 state = s.fmu.getFMUState()
             s.step(t, h)
             t += h
-        s.fmu.setFMUState(state)    # back to before step 50: the same outputs again
+        if version == 3:            # the independent time at its own value reference (model.h's MODEL_TIME_VR)
+            assert s.get(["time"])[0] == t
+        s.fmu.setFMUState(state)    # back to before step 50
         s.fmu.freeFMUState(state)
         rng2 = np.random.default_rng(4)
         again = []

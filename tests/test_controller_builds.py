@@ -187,7 +187,7 @@ def test_valgrind_memcheck_and_leaks(exported, version, tmp_path):
 
 @needs_gcc
 @VERSIONS
-def test_under_address_and_undefined_behaviour_sanitizers(lqr_file, version, tmp_path):
+def test_under_address_and_undefined_behaviour_sanitizers(lqr_file, exported, version, tmp_path):
     """The ASan+UBSan binary (export sanitize=True, CMake's CONTROLLER_SANITIZE) under the C
     master built with the sanitizers too: no report, leaks checked, the plain binary's numbers."""
     fmu = export_controller(lqr_file, tmp_path / "asan", fmi_version=version, sanitize=True)
@@ -202,8 +202,7 @@ def test_under_address_and_undefined_behaviour_sanitizers(lqr_file, version, tmp
     run = run_driver(exe, d / "binaries" / PLATFORMS[version][0] / "Controller.so", fmu, env=env)
     assert "AddressSanitizer" not in run.stderr and "runtime error" not in run.stderr, run.stderr[-4000:]
     assert run.returncode == 0, (run.returncode, run.stderr[-4000:])
-    plain = export_controller(lqr_file, tmp_path / "plain", fmi_version=version)
-    p = unzip(plain, tmp_path / "plain-fmu")
+    plain, p = exported[version]
     ref = run_driver(compile_driver(GCC, version, p / "sources", tmp_path / "driver-plain"),
                      p / "binaries" / PLATFORMS[version][0] / "Controller.so", plain)
     assert np.array_equal(outputs_of(run), outputs_of(ref))

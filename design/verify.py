@@ -257,15 +257,25 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
         slave.terminate()
     finally:
         slave.freeInstance()
-    xs = np.array(xs)
-    us = np.array(us) if us else np.zeros((0, len(controller.inputs)))
-    run = Run(scenario=name, time=np.array(t_samples), states={s: xs[:, i] for i, s in enumerate(states)},
-              commands={i: us[:, j] for j, i in enumerate(controller.inputs)}, trim=dict(controller.trim_inputs))
+    return make_run(controller, name, np.array(t_samples), {s: np.array(xs)[:, i] for i, s in enumerate(states)},
+                    np.array(us) if us else np.zeros((0, len(controller.inputs))), perturbation, bool(disturbance),
+                    parameters, clipped_any)
+
+
+def make_run(controller, name: str, time: np.ndarray, states: dict[str, np.ndarray], commands: np.ndarray,
+             perturbation: dict, disturbed: bool, parameters: dict | None, clipped: bool) -> Run:
+    """A Run judged as verify judges it (``assess``, ``metrics``, the disturbed tail) from the
+    samples: time [s], states {body state: deviation at each sample}, commands (one row per
+    controller period: the FMU inputs in force at its end, columns controller.inputs)."""
+    T = controller.sample_time or 1.0 / controller.trim_inputs["frequency"]
+    u_trim = np.array([controller.trim_inputs[i] for i in controller.inputs])
+    run = Run(scenario=name, time=time, states=states,
+              commands={i: commands[:, j] for j, i in enumerate(controller.inputs)}, trim=dict(controller.trim_inputs))
     run.recovery = assess(run.time, run.states)
     # under a persisting disturbance: the disturbance inputs, or the FMU's unsteady terms on
-    run.disturbed = bool(disturbance) or any(bool((parameters or {}).get(k)) for k in UNSTEADY_TERMS)
-    run.metrics = metrics(run, perturbation, u_trim, controller.inputs, clipped_any, controller.input_limits)
-    if disturbance:
+    run.disturbed = disturbed or any(bool((parameters or {}).get(k)) for k in UNSTEADY_TERMS)
+    run.metrics = metrics(run, perturbation, u_trim, controller.inputs, clipped, controller.input_limits)
+    if disturbed:
         tail = run.time > run.time[-1] - 10 * T
         run.metrics["disturbed"] = {s: _tail_summary(run.states[s], tail, s) for s in
                                     ("phi", "theta", "psi", "u", "v", "w", "x", "y", "z")}

@@ -282,7 +282,9 @@ Status instance_get_reals(Instance *inst, FmiFunction fn, const unsigned vr[], s
     if (calculated && make_current(inst, fn) != STATUS_OK) return STATUS_ERROR;
     for (size_t i = 0; i < nvr; i++) {
         const double v = inst->d.real[vr[i]];
-        if (!isfinite(v)) {
+        ModelMessage m;
+        /* an infinity the model admits (Controller.fmu's "no limit") is a value like any other */
+        if (!isfinite(v) && (isnan(v) || model_check_real(vr[i], v, &m))) {
             char buf[128];
             return instance_error(inst, fn, "%s = %g is not finite (the model cannot evaluate it at this state and input)",
                                   real_name(vr[i], buf, sizeof buf), v);

@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 
 import numpy as np
 from pathlib import Path
@@ -443,18 +444,40 @@ def _disturbed_row(name: str, run) -> str:
             + (f"  LOST: {run.lost}" if run.lost else ""))
 
 
+MASTER_CHOICES = ("fmpy", "ssp", "container", "libcosim")     # design.closedloop.MASTERS
+MASTER_TEXT = {"fmpy": "fmpy (the project's loop)", "ssp": "ssp (ClosedLoop.ssp in fmpy.ssp, Controller.fmu)",
+               "container": "container (ClosedLoop.fmu in FMPy)", "libcosim": "libcosim (ClosedLoop.ssp, libcosimpy)"}
+
+
 def cmd_verify(args) -> int:
     """Exit status 0 when every scenario is held, 1 when any is lost (said in words, flagged in
     its row and summed up in the last line), 2 on an error."""
     from design.controller import load_controller
     from design.verify import (BOUND_SCENARIOS, DISTURBANCE_SCENARIOS, SCENARIOS, UNSTEADY_SCENARIOS, UNSTEADY_TERMS,
                                bound_signals, controller_reference, disturbance_signals, simulate_closed_loop)
+    from design.closedloop import ClosedLoopError, export_closed_loop, fly
     if args.wingbeats < 1:
         raise ValueError(f"--wingbeats {args.wingbeats}: the run needs at least one controller period")
     ctrl = load_controller(args.controller)
     species = ctrl.species or args.species
     a = analysis.analysis(species)
     ref = controller_reference(ctrl)
+    master = args.master
+    tmp = tempfile.TemporaryDirectory(prefix="hoverfmu-verify-") if master != "fmpy" else None
+    files = (export_closed_loop(args.controller, tmp.name, plant_fmu=a.fmu, container=master == "container",
+                                wingbeats=args.wingbeats) if tmp else None)
+    not_run = {}
+
+    def run_scenario(name, perturbation, disturbance=None, parameters=None):
+        if master == "fmpy":
+            return simulate_closed_loop(ctrl, a.fmu, ref, perturbation, wingbeats=args.wingbeats, name=name,
+                                        disturbance=disturbance, parameters=parameters)
+        try:
+            return fly(master, ctrl, files, ref, perturbation, args.wingbeats, name, disturbance, parameters)
+        except ClosedLoopError as exc:      # what this master cannot apply (a time-varying disturbance in ssp)
+            not_run[name] = str(exc)
+            print(f"  {name:<16} not run: {exc}")
+            return None
     groups = {"perturbation": SCENARIOS, "disturbance": DISTURBANCE_SCENARIOS, "bound": BOUND_SCENARIOS,
               "unsteady": UNSTEADY_SCENARIOS}
     known = [n for g in groups.values() for n in g]
@@ -464,15 +487,16 @@ def cmd_verify(args) -> int:
     # the bound of the controller's own certificate if it has one, else the measured one
     bound = ctrl.certificate.get("disturbance_bound") or analysis.disturbance_bound(species)
     results, runs = {}, []
-    print(f"# {a.species.name}: {ctrl.design} on the flapping FMU, {args.wingbeats} wingbeats; recovered = roll, "
+    print(f"# {a.species.name}: {ctrl.design} on the flapping FMU, {args.wingbeats} wingbeats, master {MASTER_TEXT[master]}; recovered = roll, "
           f"pitch, yaw within 2 deg and u, v, w within 0.02 m/s of the orbit to the end, no tumble; under a disturbance or the unsteady terms, lost = tumbled")
     if chosen["perturbation"] or chosen["unsteady"]:
         print(f"# {'scenario':<16} {'settle [ms]':>12} {'peak':>9} {'final':>9} {'unit':<5} {'commands clipped':>16}")
     for group in ("perturbation", "unsteady"):
         for name in chosen[group]:
             perturbation = groups[group][name]
-            run = simulate_closed_loop(ctrl, a.fmu, ref, perturbation, wingbeats=args.wingbeats, name=name,
-                                       parameters=UNSTEADY_TERMS if group == "unsteady" else None)
+            run = run_scenario(name, perturbation, parameters=UNSTEADY_TERMS if group == "unsteady" else None)
+            if run is None:
+                continue
             runs.append(run)
             results[name] = run.metrics
             settle = run.recovery.settle_time
@@ -494,19 +518,25 @@ def cmd_verify(args) -> int:
         for name in chosen[group]:
             spec = groups[group][name]
             signals = disturbance_signals(a.fmu, spec) if group == "disturbance" else bound_signals(spec, bound)
-            run = simulate_closed_loop(ctrl, a.fmu, ref, {}, wingbeats=args.wingbeats, name=name, disturbance=signals)
+            run = run_scenario(name, {}, disturbance=signals)
+            if run is None:
+                continue
             runs.append(run)
             results[name] = run.metrics
             print(_disturbed_row(name, run))
+    if tmp:
+        tmp.cleanup()
     lost = {r.scenario: r.lost for r in runs if r.lost}
+    skipped = (f" ({len(not_run)} not run by master {master}: {', '.join(not_run)})" if not_run else "")
     if args.json:
         print(json.dumps(results, indent=2, default=float))
     if args.plot:
         print(f"wrote {plots.closed_loop_plot(runs, args.plot)}")
     if lost:
-        print(f"# LOST {len(lost)} of {len(runs)} scenarios: " + "; ".join(f"{k} ({v})" for k, v in lost.items()))
+        print(f"# LOST {len(lost)} of {len(runs)} scenarios: " + "; ".join(f"{k} ({v})" for k, v in lost.items())
+              + skipped)
         return 1
-    print(f"# all {len(runs)} scenarios held")
+    print(f"# all {len(runs)} scenarios held{skipped}")
     return 0
 
 
@@ -560,7 +590,6 @@ def cmd_fly(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from design.export import export_controller
     if args.fmi != 2:
         raise ValueError("export: --fmi 3 is not done yet (Controller.fmu is FMI 2.0 Co-Simulation)")
     settings = {}
@@ -569,8 +598,19 @@ def cmd_export(args) -> int:
         if not sep or not name:
             raise ValueError(f"--set {item!r}: expected NAME=VALUE")
         settings[name.strip()] = value.strip()
-    print(export_controller(args.controller, args.out, settings))
+    print(_export_closed_loop(args, settings))
     return 0
+
+
+def _export_closed_loop(args, settings) -> str:
+    """Controller.fmu, ClosedLoop.ssp and ClosedLoop.fmu (design.closedloop); prints the closed
+    loop's files and returns Controller.fmu's path (printed last)."""
+    from design.closedloop import export_closed_loop
+    files = export_closed_loop(args.controller, args.out, settings)
+    print(f"wrote {files.ssp} (plant and controller, parameter set resources/ClosedLoop.ssv; "
+          f"communication step {files.step:.6g} s = sample_time/16 or any divisor of sample_time and delay)")
+    print(f"wrote {files.container} (fmucontainer, internal step {files.step:.6g} s)")
+    return str(files.controller_fmu)
 
 
 def cmd_demo(args) -> int:
@@ -721,6 +761,10 @@ def make_parser() -> argparse.ArgumentParser:
                    "unsteady_hover, unsteady_pitch40, unsteady_roll30 (the FMU's unsteady terms on); or all")
     v.add_argument("--wingbeats", type=int, default=120, metavar="N",          # >= 1: checked in cmd_verify
                    help="controller periods to fly per scenario, a whole number >= 1 (default 120)")
+    v.add_argument("--master", choices=MASTER_CHOICES, default="fmpy",
+                   help="who flies the closed loop: fmpy (the project's own FMPy loop, default), ssp (ClosedLoop.ssp "
+                        "in fmpy.ssp), container (ClosedLoop.fmu in FMPy), libcosim (ClosedLoop.ssp in libcosim); "
+                        "all but fmpy fly Controller.fmu (docs/closed_loop.md)")
     v.add_argument("--plot", metavar="FILE", help="plot the closed-loop time histories into this image file")
     v.add_argument("--json", action="store_true", help="also print the metrics as JSON")
     v.set_defaults(func=cmd_verify)
@@ -756,12 +800,17 @@ def make_parser() -> argparse.ArgumentParser:
     fl.set_defaults(func=cmd_fly)
 
     ex = sub.add_parser("export", help="the controller file as Controller.fmu (FMI 2.0 Co-Simulation, from C; "
-                                       "prints its path last)")
+                                       "prints its path last), and the closed loop with the plant FMU as "
+                                       "ClosedLoop.ssp and ClosedLoop.fmu (an fmucontainer)")
     ex.add_argument("controller", help="controller JSON (docs/controller_file.md)")
-    ex.add_argument("--out", default=".", help="directory to write Controller.fmu into (default .)")
+    ex.add_argument("--out", default=".", help="directory to write Controller.fmu, ClosedLoop.ssp and ClosedLoop.fmu "
+                                               "into (default .)")
     ex.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (only 2 is done)")
     ex.add_argument("--set", action="append", metavar="NAME=VALUE",
-                    help="override a parameter of Controller.fmu (e.g. delay=0.005, A[1,2]=0.1); repeatable")
+                    help="override a parameter of Controller.fmu (e.g. delay=0.005, A[1,2]=0.1) or set a parameter or "
+                         "free input of the plant in the closed loop's parameter set (e.g. theta_start=0.698, "
+                         "dist_torque_y=1e-9; absolute values, SI); prefix controller. or plant. where both have "
+                         "the name; repeatable")
     ex.set_defaults(func=cmd_export)
 
     i = sub.add_parser("info", help="list the FMU's variables",

@@ -182,13 +182,18 @@ def test_same_steps_same_states(master, case, lqr_file, fmu, aligned, aligned_de
                        f"{master} {case}")
 
 
-def test_ssp_applies_boolean_parameters(lqr_file, fmu, aligned, aligned_delay):
-    """The unsteady terms switched on (Booleans true) and tethered left false through fmpy.ssp:
-    verify's states (FMPy's own reading of "false" would hold the body still)."""
+@pytest.mark.parametrize("master", ["ssp", "container", "libcosim"])
+def test_boolean_parameters_applied(master, lqr_file, fmu, aligned, aligned_delay):
+    """The unsteady terms switched on (Booleans true) and tethered left false: verify's states
+    (FMPy's SSP alone would read the .ssv's "false" as true and hold the body still)."""
+    available(master)
     ctrl = load_controller(lqr_file)
     ctrl.delay = aligned_delay
-    assert_same_states(master_run("ssp", ctrl, aligned, fmu, "pitch40", 4, UNSTEADY_TERMS),
-                       verify_run(ctrl, fmu, "pitch40", 4, UNSTEADY_TERMS), "ssp unsteady")
+    run = master_run(master, ctrl, aligned, fmu, "pitch40", 4, UNSTEADY_TERMS)
+    if master == "libcosim":
+        clock = libcosim_controller_values(aligned.controller_fmu, aligned.step)
+        ctrl.sample_time, ctrl.delay = clock["sample_time"], clock["delay"]
+    assert_same_states(run, verify_run(ctrl, fmu, "pitch40", 4, UNSTEADY_TERMS), f"{master} unsteady")
 
 
 @pytest.mark.parametrize("case", list(SCENARIO_CASES))

@@ -267,7 +267,6 @@ def make_run(controller, name: str, time: np.ndarray, states: dict[str, np.ndarr
     """A Run judged as verify judges it (``assess``, ``metrics``, the disturbed tail) from the
     samples: time [s], states {body state: deviation at each sample}, commands (one row per
     controller period: the FMU inputs in force at its end, columns controller.inputs)."""
-    T = controller.sample_time or 1.0 / controller.trim_inputs["frequency"]
     u_trim = np.array([controller.trim_inputs[i] for i in controller.inputs])
     run = Run(scenario=name, time=time, states=states,
               commands={i: commands[:, j] for j, i in enumerate(controller.inputs)}, trim=dict(controller.trim_inputs))
@@ -276,7 +275,9 @@ def make_run(controller, name: str, time: np.ndarray, states: dict[str, np.ndarr
     run.disturbed = disturbed or any(bool((parameters or {}).get(k)) for k in UNSTEADY_TERMS)
     run.metrics = metrics(run, perturbation, u_trim, controller.inputs, clipped, controller.input_limits)
     if disturbed:
-        tail = run.time > run.time[-1] - 10 * T
+        # the last 10 periods: the last 10 samples (by count, not by time: a master on a
+        # nanosecond clock samples a few ns short of the sample time)
+        tail = np.arange(len(run.time)) >= len(run.time) - 10
         run.metrics["disturbed"] = {s: _tail_summary(run.states[s], tail, s) for s in
                                     ("phi", "theta", "psi", "u", "v", "w", "x", "y", "z")}
     run.metrics["lost"] = run.lost

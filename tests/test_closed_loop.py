@@ -209,6 +209,22 @@ def test_libcosim_on_its_clock(case, lqr_file, fmu, aligned):
     assert_same_states(run, verify_run(ctrl, fmu, case, SHORT), f"libcosim {case}")
 
 
+
+@pytest.mark.parametrize("shrink", [0.0, 1e-6, -1e-6])
+def test_report_tail_is_the_last_ten_samples(lqr_file, shrink):
+    """The disturbed report's "mean of the last 10 periods" is over the last 10 samples, also when
+    a master's samples fall a little short of (libcosim's nanosecond clock) or past the file's
+    sample time."""
+    from design.verify import make_run
+    ctrl = load_controller(lqr_file)
+    n = 31
+    time = np.arange(n) * ctrl.sample_time * (1 - shrink)
+    states = {s: np.zeros(n) for s in BODY_STATES}
+    states["u"] = np.arange(n) * 1e-3                      # m/s: the last 10 average to 25.5e-3
+    run = make_run(ctrl, "tail", time, states, np.zeros((n - 1, len(ctrl.inputs))), {}, True, None, False)
+    assert run.metrics["disturbed"]["u"]["final_mean"] == pytest.approx(np.mean(np.arange(21, 31)) * 1e-3, rel=1e-12)
+
+
 def settle_sample(run) -> int:
     k = run.recovery.settle_time / (run.time[1] - run.time[0])
     assert abs(k - round(k)) < 1e-6

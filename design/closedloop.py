@@ -333,11 +333,15 @@ def export_closed_loop(controller_path, out_dir=".", settings: dict | None = Non
     arrays["trim_frequency"] = float(ctrl.trim_inputs["frequency"])
     ctl_names = {p[1] for p in parameter_table(arrays)}
     ctl_settings, plant_settings = split_settings(settings or {}, ctl_names, plant_fmu)
-    out_dir = Path(out_dir)
-    controller_fmu = export_controller(controller_path, out_dir, ctl_settings)
-    driven = {b for (s, a, e, b) in connections(plant_fmu, controller_fmu) if e == PLANT}
+    # Controller.fmu's outputs: frequency and the file's inputs (checked against the FMU below)
+    driven = {"frequency", *ctrl.inputs}
     values = plant_parameter_set(plant_fmu, ctrl, settings=plant_settings, driven=driven)
     check_initializes(plant_fmu, values, "InsectHover")
+    out_dir = Path(out_dir)
+    controller_fmu = export_controller(controller_path, out_dir, ctl_settings)
+    made = {b for (s, a, e, b) in connections(plant_fmu, controller_fmu) if e == PLANT}
+    if made != driven:
+        raise RuntimeError(f"Controller.fmu drives {sorted(made)}, not frequency and the file's inputs")
     check_initializes(controller_fmu, {}, "Controller")
     T = _parameter(controller_fmu, "sample_time")
     step = T / SUBSTEPS
@@ -466,17 +470,21 @@ def container_name(md, plant_name: str) -> str:
                           "(fmucontainer exposes the plant's parameters and its unconnected inputs)")
 
 
-def run_container(fmu, values: dict, n_steps: int, step: float, signals: dict | None = None):
+def run_container(fmu, values: dict, n_steps: int, step: float, signals: dict | None = None, every: int = 1):
     """ClosedLoop.fmu in FMPy's simulate_fmu (communication step = step), in a Python process of
     its own (the container's loader has crashed in a process that had loaded other FMUs);
     values as start values of the exposed plant parameters and inputs (``container_name``),
-    signals as FMPy input tables at the communication points."""
+    signals as FMPy input tables at the communication points.  every: the master's communication
+    step in container steps (the container steps internally at its own step between them)."""
     md = model_description(fmu)
     start = {container_name(md, name): value for name, value in values.items()}
     times = step * np.arange(n_steps + 1)
     sig = {container_name(md, name): [float(fn(t)) for t in times] for name, fn in (signals or {}).items()}
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-    job = {"fmu": str(fmu), "stop": n_steps * step, "step": step, "start": start, "signals": sig,
+    if n_steps % every or (sig and every != 1):
+        raise ClosedLoopError(f"run_container: {n_steps} steps are not a whole number of {every}-step communication "
+                              "steps, or signals at a communication step longer than the container's")
+    job = {"fmu": str(fmu), "stop": n_steps * step, "step": every * step, "start": start, "signals": sig,
            "times": times.tolist(), "output": outputs}
     done = subprocess.run([sys.executable, "-c", CONTAINER_SCRIPT], input=json.dumps(job), capture_output=True,
                           text=True, timeout=3600)
@@ -484,8 +492,8 @@ def run_container(fmu, values: dict, n_steps: int, step: float, signals: dict | 
         raise RuntimeError(f"ClosedLoop.fmu in FMPy failed (exit {done.returncode}):\n{done.stderr[-3000:]}")
     r = json.loads(done.stdout.strip().splitlines()[-1])
     t = np.array(r["time"])
-    if len(t) != n_steps + 1:
-        raise RuntimeError(f"ClosedLoop.fmu: {len(t)} result rows, not {n_steps + 1}")
+    if len(t) != n_steps // every + 1:
+        raise RuntimeError(f"ClosedLoop.fmu: {len(t)} result rows, not {n_steps // every + 1}")
     return t, {s: np.array(r[s]) for s in BODY_STATES}, _controller_outputs({n: np.array(r[n]) for n in r},
                                                                              COMMAND + ".")
 

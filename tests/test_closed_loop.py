@@ -162,6 +162,19 @@ def test_container_validates_and_exposes_the_plant(aligned, fmu):
     assert float(start["insecthover.q_start"]) == aligned.parameters["q_start"]
 
 
+@needs_container
+def test_container_steps_internally(aligned):
+    """ClosedLoop.fmu flown at a communication step of one sample time gives, at the samples,
+    the same body states as at its internal step (sample_time/16), bit for bit: it exchanges
+    between its FMUs at its own step."""
+    from design.closedloop import run_container
+    start = {"theta_start": aligned.parameters["theta_start"] + math.radians(40)}
+    _, fine, _ = run_container(aligned.container, start, 6 * SUBSTEPS, aligned.step)
+    _, coarse, _ = run_container(aligned.container, start, 6 * SUBSTEPS, aligned.step, every=SUBSTEPS)
+    for s in BODY_STATES:
+        assert np.array_equal(fine[s][::SUBSTEPS], coarse[s]), s
+
+
 # ---------------------------------------------------------------------------------------------
 # Agreement with verify
 
@@ -255,24 +268,26 @@ def _rows(out: str) -> dict:
     return {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.startswith("  ")}
 
 
-def test_cli_verify_master_prints_the_same_report(lqr_file):
+def test_cli_verify_master_prints_the_same_report(lqr_file, capsys):
     """verify --master ssp prints verify's report: the same rows, the settle time within one
     sample; a scenario the master cannot apply is said so, not counted lost."""
-    base = [sys.executable, "-m", "pyfmu.cli", "verify", str(lqr_file), "--wingbeats", "30"]
-    ours = subprocess.run(base + ["--scenario", "pitch40"], capture_output=True, text=True)
-    ssp = subprocess.run(base + ["--scenario", "pitch40", "--master", "ssp"], capture_output=True, text=True)
-    assert ours.returncode == ssp.returncode == 0, ours.stderr + ssp.stderr
-    a, b = _rows(ours.stdout)["pitch40"], _rows(ssp.stdout)["pitch40"]
+    from pyfmu.cli import main
+    base = ["verify", str(lqr_file), "--wingbeats", "30", "--scenario"]
+    assert main(base + ["pitch40"]) == 0
+    ours = capsys.readouterr().out
+    assert main(base + ["pitch40", "--master", "ssp"]) == 0
+    ssp = capsys.readouterr().out
+    a, b = _rows(ours)["pitch40"], _rows(ssp)["pitch40"]
     T = load_controller(lqr_file).sample_time
     assert abs(float(a[0]) - float(b[0])) <= T * 1e3 + 0.1        # settle [ms], printed to 0.1 ms
-    assert a[2:] == b[2:] or a[3:] == b[3:]                        # unit and clipped
-    assert "master ssp" in ssp.stdout.splitlines()[0]
-    sine = subprocess.run(base[:5] + ["--wingbeats", "2", "--scenario", "yaw_torque_sine", "--master", "ssp"],
-                          capture_output=True, text=True)
-    assert sine.returncode == 0, sine.stderr
-    assert "not run" in sine.stdout and "dist_torque_z" in sine.stdout
-    bad = subprocess.run(base[:5] + ["--master", "simulink"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "--master" in bad.stderr
+    assert len(a) == len(b) and a[-2:] == b[-2:]                   # the same columns, unit, clipped
+    assert "master ssp" in ssp.splitlines()[0] and ssp.splitlines()[1] == ours.splitlines()[1]
+    assert main(base[:3] + ["2", "--scenario", "yaw_torque_sine", "--master", "ssp"]) == 0
+    sine = capsys.readouterr().out
+    assert "not run" in sine and "dist_torque_z" in sine and "1 not run by master ssp" in sine
+    with pytest.raises(SystemExit) as bad:
+        main(base[:2] + ["--master", "simulink"])
+    assert bad.value.code == 2 and "--master" in capsys.readouterr().err
 
 
 @needs_container

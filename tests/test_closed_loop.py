@@ -151,8 +151,15 @@ def test_bad_settings_refused_with_their_name(lqr_file, fmu, tmp_path, setting, 
 
 @needs_container
 def test_container_validates_and_exposes_the_plant(aligned, fmu):
+    """ClosedLoop.fmu passes FMPy's validation and fmutool -check; the body states and the
+    commands are its outputs, the plant's parameters and disturbance inputs exposed with the
+    parameter set's values."""
     from fmpy.validation import validate_fmu
     assert validate_fmu(str(aligned.container)) == []
+    if shutil.which("fmutool"):
+        done = subprocess.run(["fmutool", "-input", str(aligned.container), "-check"], capture_output=True, text=True)
+        out = done.stdout + done.stderr
+        assert done.returncode == 0 and "No semantic error" in out and "compliant with FMI-2.0" in out, out
     md = model_description(aligned.container)
     causality = {v.name: v.causality for v in md.modelVariables}
     assert all(causality[s] == "output" for s in BODY_STATES)

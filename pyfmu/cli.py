@@ -463,6 +463,11 @@ def cmd_verify(args) -> int:
     a = analysis.analysis(species)
     ref = controller_reference(ctrl)
     master = args.master
+    if master == "libcosim":
+        try:
+            import libcosimpy  # noqa: F401
+        except ImportError:
+            raise ValueError("--master libcosim: libcosimpy is not installed (pip install libcosimpy)") from None
     tmp = tempfile.TemporaryDirectory(prefix="hoverfmu-verify-") if master != "fmpy" else None
     files = (export_closed_loop(args.controller, tmp.name, plant_fmu=a.fmu, container=master == "container",
                                 wingbeats=args.wingbeats) if tmp else None)

@@ -182,6 +182,29 @@ def test_container_steps_internally(aligned):
         assert np.array_equal(fine[s][::SUBSTEPS], coarse[s]), s
 
 
+def test_controller_fmu_returns_its_infinite_limits(aligned):
+    """A master that reads every variable (libcosim does) gets Controller.fmu's "no limit"
+    parameters as infinities, not fmi2Error (libcosim aborts the process on that)."""
+    from fmpy.fmi2 import FMU2Slave
+
+    from pyfmu.simulate import unzipped
+    md = model_description(aligned.controller_fmu)
+    infinite = [v for v in md.modelVariables if v.start in ("INF", "-INF")]
+    assert infinite, "the LQR file has unlimited virtual controls"
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped(aligned.controller_fmu), modelIdentifier="Controller",
+                    instanceName="limits")
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        got = fmu.getReal([v.valueReference for v in infinite])
+        assert got == [math.inf if v.start == "INF" else -math.inf for v in infinite]
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+
+
 # ---------------------------------------------------------------------------------------------
 # Agreement with verify
 

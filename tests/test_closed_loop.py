@@ -239,6 +239,20 @@ def test_boolean_parameters_applied(master, lqr_file, fmu, aligned, aligned_dela
     assert_same_states(run, verify_run(ctrl, fmu, "pitch40", 4, UNSTEADY_TERMS), f"{master} unsteady")
 
 
+def test_sampling_phase_through_the_parameter_set(lqr_file, fmu, aligned_delay, tmp_path):
+    """A file that samples at a quarter wingbeat: the parameter set starts the plant there
+    (wing_phase_start = pi/2) and fmpy.ssp gives verify's states (same file, same start)."""
+    ctrl = load_controller(lqr_file)
+    ctrl.sampling_phase = 0.25
+    path = ctrl.save(tmp_path / "phase.json")
+    files = export_closed_loop(path, tmp_path, {"delay": aligned_delay}, plant_fmu=fmu, container=False)
+    assert files.parameters["wing_phase_start"] == math.pi / 2
+    ctrl = load_controller(path)
+    ctrl.delay = aligned_delay
+    assert_same_states(master_run("ssp", ctrl, files, fmu, "pitch40", 4), verify_run(ctrl, fmu, "pitch40", 4),
+                       "ssp phase 0.25")
+
+
 @pytest.mark.parametrize("case", list(SCENARIO_CASES))
 def test_libcosim_on_its_clock(case, lqr_file, fmu, aligned):
     """libcosim counts whole nanoseconds: with its step (T/16 rounded) and Controller.fmu's

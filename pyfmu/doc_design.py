@@ -186,6 +186,11 @@ def _times(name: str, scenarios=PERTURBATIONS, variant: str = "") -> str:
     return ", ".join(f"{LABELS[s]} {_phrase(run(name, s, variant=variant))}" for s in scenarios)
 
 
+def _below(x: float, limit: float = 1e-12) -> str:
+    """A round-off-sized quantity in words: 'below 1e-12', else its value."""
+    return f"below {limit:.0e}" if x < limit else f"{x:.0e}"
+
+
 def _deg(x: float) -> float:
     return math.degrees(float(x))
 
@@ -495,7 +500,7 @@ def hinfsyn_block() -> str:
              f"| anti-windup loop's spectral radius | {m['anti_windup_spectral_radius']:.3f} | "
              f"{t['anti_windup_spectral_radius']:.3f} |",
              "", f"Controller order {m['controller_order']}; the w-plane and the discrete weighted loop's norms "
-             f"agree to {abs(m['achieved_hinf_norm'] - m['achieved_hinf_norm_discrete']) / m['achieved_hinf_norm']:.0e}.",
+             f"agree to {_below(abs(m['achieved_hinf_norm'] - m['achieved_hinf_norm_discrete']) / m['achieved_hinf_norm'])}.",
              ]
     return "\n".join(lines)
 
@@ -544,8 +549,8 @@ def blocks_block() -> str:
                          f"{', '.join(VIRTUAL[i] for i in b.inputs)} | {', '.join(dist)} | {len(b.states)} |")
         couplings[label] = float(np.max(np.abs(sm.F[~inside])) / np.max(np.abs(sm.F))) if np.any(~inside) else 0.0
     lines += ["", "The entries coupling the blocks are zero by symmetry up to the noise of the finite differences "
-              f"(largest {couplings['one-wingbeat map']:.0e} of the largest entry on the map, "
-              f"{couplings['averaged']:.0e} on the averaged model, scaled units; entries below 1e-8 count as none)."]
+              f"(largest {_below(couplings['one-wingbeat map'])} of the largest entry on the map, "
+              f"{_below(couplings['averaged'])} on the averaged model, scaled units; entries below 1e-8 count as none)."]
     return "\n".join(lines)
 
 

@@ -73,8 +73,8 @@ SENSOR_NOISE = {"p": 1.0, "q": 1.0, "r": 1.0,
                 "u": 0.02, "v": 0.02, "w": 0.02,
                 "x": 2e-3, "y": 2e-3, "z": 2e-3}
 
-# Effort weight in the performance output (sqrt(effort) v / range).  1 recovers Drosophila on
-# the flapping FMU fastest among 0.1-3 (pitch 40 deg in about 40 ms); 3 slows pitch threefold.
+# Effort weight in the performance output (sqrt(effort) v / range); its recovery times on the
+# flapping FMU are in docs/design.md (generated).
 DEFAULT_EFFORT = 1.0
 # The delivered controller is the central one at this multiple of the optimal gamma: at the
 # optimum the controller's poles go to infinity; 1.2 keeps them finite at little cost.

@@ -46,17 +46,17 @@ def bryson_weights(states, virtual=VIRTUAL, tolerance=None, ranges=None):
     return np.array([tol[s] for s in states]), np.array([rng[v] for v in virtual])
 
 
-# The control-effort weight on the Bryson-scaled problem (1: Bryson's rule as it is).  On the
-# flapping FMU it recovers Drosophila from 40 deg of pitch in ~50 ms (docs/design.md); smaller
-# weights clip the commands more and do not recover from 100 deg of roll.
+# The control-effort weight on the Bryson-scaled problem (1: Bryson's rule as it is); its
+# recovery times on the flapping FMU are in docs/design.md (generated); smaller weights clip
+# the commands more (at 0.1 pitch 40 deg tumbles).
 DEFAULT_EFFORT = 1.0
 
 # Integral action: the integral of a position deviation is scaled by tolerance x this time [s]
 # (Bryson: one tolerance held for 0.1 s costs as much as one tolerance of any state).  0.1 s is
 # the time constant of the slowest modes of the LQR without integrators (about 10/s), so the
 # integral acts on the time scale the position loop already has: on the flapping FMU it brings
-# a 10%-of-weight side force's 3 mm offset back to 0.01 mm in 0.9 s, where 0.5 s leaves 1.5 mm
-# and 0.05 s slows the sideways-velocity recovery (docs/design.md).
+# a 10%-of-weight side force's offset back to zero within about a second, where 0.5 s leaves
+# much of it (docs/design.md, generated).
 DEFAULT_INTEGRAL_TIME = 0.1
 POSITION = ("x", "y", "z")
 

@@ -424,7 +424,8 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
         return design_
     monkeypatch.setattr(design.robust, "robust_pole_placement", fake("robust", robust_controller))
     monkeypatch.setattr(design.peak, "peak_bound", fake("peak", peak_controller))
-    assert main(["design", "robust", "--decay-rate", "20", "--uncertainty", "0.2", "--input-limits"]) == 0
+    assert main(["design", "robust", "--model", "averaged", "--decay-rate", "20", "--uncertainty", "0.2",
+                 "--input-limits"]) == 0
     text = capsys.readouterr().out
     assert seen["robust"][1] == {"delay": DELAY, "decay_rate": 20.0, "uncertainty": 0.2, "input_limits": True}
     s = robust_controller.certificate["sample"]
@@ -438,8 +439,6 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
     assert main(["design", "peak", "--model", "averaged"]) == 0
     capsys.readouterr()
     assert isinstance(seen["peak"][2], Plant)
-    assert main(["design", "robust", "--model", "sampled"]) == 2
-    assert "robust needs the continuous averaged model" in capsys.readouterr().err
     assert main(["design", "peak", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["design"] == "peak" and d["type"] == "state_feedback"

@@ -397,23 +397,33 @@ def cmd_design(args) -> int:
         raise ValueError(f"--integral is for lqr, not {args.method}")
     if ts is None and args.method != "lqr":
         raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
-    model = args.model or ("averaged" if ts is None else "sampled")
+    # robust: the averaged box unless asked for the maps, which over the declared ranges take many
+    # minutes and may be infeasible (docs/design.md, "Robust design over the declared uncertainty")
+    model = args.model or ("averaged" if ts is None or args.method == "robust" else "sampled")
     decay_rate = args.decay_rate
     if decay_rate is None and not (args.method == "robust" and model == "sampled"):
         decay_rate = 20.0       # robust on the maps: the largest its vertices hold (bisection)
     if model == "sampled" and ts is None:
         raise ValueError("--model sampled: a continuous design needs the continuous averaged model (--model averaged)")
+    maps_options = {"--dominant": args.dominant, "--delay-range": args.delay_range,
+                     "--remainder-samples": args.remainder_samples, "--remainder": args.remainder,
+                     "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
+    given = [name for name, value in maps_options.items() if value is not None]
+    if given and not (args.method == "robust" and model == "sampled"):
+        raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled)")
     if args.method == "robust" and model == "sampled":
         from design.robust_maps import robust_polytope
         from pyfmu.polytope import map_family
         if args.sample_time and abs(args.sample_time - 1.0 / f) > 1e-9 / f:
             raise ValueError("robust: the maps of the family are one wingbeat long; drop --sample-time")
-        fam = map_family(args.species, dominant=args.dominant, delay_range=args.delay_range,
-                         nominal_delay=args.delay, remainder_samples=args.remainder_samples, seed=args.seed)
+        fam = map_family(args.species, dominant=1 if args.dominant is None else args.dominant,
+                         delay_range=args.delay_range, nominal_delay=args.delay,
+                         remainder_samples=8 if args.remainder_samples is None else args.remainder_samples,
+                         seed=args.seed or 0)
         ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
                                remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
                                input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
-                               family_info=fam.summary(), remainder_as=args.remainder)
+                               family_info=fam.summary(), remainder_as=args.remainder or "points")
     elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")
@@ -796,18 +806,18 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
                         "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection)")
-    d.add_argument("--dominant", type=int, default=1, metavar="K",
+    d.add_argument("--dominant", type=int, default=None, metavar="K",
                    help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "
                         "move the one-wingbeat map most, measured (default 1; each more doubles the vertices and "
                         "the synthesis takes minutes per solve)")
     d.add_argument("--delay-range", type=nonnegative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range)")
-    d.add_argument("--remainder-samples", type=int, default=8, metavar="N",
+    d.add_argument("--remainder-samples", type=int, default=None, metavar="N",
                    help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
-    d.add_argument("--remainder", choices=("points", "ball"), default="points",
+    d.add_argument("--remainder", choices=("points", "ball"), default=None,
                    help="robust (sampled): the remainder plants as further constraint points (default) or as a "
                         "norm-bounded ball around the polytope")
-    d.add_argument("--seed", type=int, default=0, help="robust (sampled): seed of the drawn remainder plants")
+    d.add_argument("--seed", type=int, default=None, help="robust (sampled): seed of the drawn remainder plants")
     d.add_argument("--no-input-limits", action="store_true",
                    help="robust (sampled): do not hold the commands within their ranges (default: held on an "
                         "invariant ellipsoid holding 20 deg of pitch, roll and yaw, as lmi)")
@@ -826,7 +836,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="design model: the stroke-averaged linear model, or the flapping hover sampled once per "
                         "wingbeat (trim on the flapping orbit, one-wingbeat map; `hoverfmu sampled`), for lqr, hinf, "
                         "hinfsyn, lmi, robust (a polytope of maps at the vertices of the declared box and delays) "
-                        "and peak (default: sampled, except --continuous: averaged; robust --model averaged: the "
+                        "and peak (default: sampled, except --continuous and robust: averaged, for robust the "
                         "+-20%% box of the derivatives)")
     d.add_argument("--out", metavar="FILE", help="write the controller JSON to this file")
     d.add_argument("--json", action="store_true", help="print the controller JSON")

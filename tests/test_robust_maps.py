@@ -227,8 +227,8 @@ def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
         return controller
     monkeypatch.setattr(pyfmu.polytope, "map_family", fake_family)
     monkeypatch.setattr(design.robust_maps, "robust_polytope", fake_design)
-    assert main(["design", "robust", "--dominant", "2", "--delay-range", "0.005", "0.009", "--decay-rate", "2",
-                 "--remainder-samples", "3"]) == 0
+    assert main(["design", "robust", "--model", "sampled", "--dominant", "2", "--delay-range", "0.005", "0.009",
+                 "--decay-rate", "2", "--remainder-samples", "3"]) == 0
     text = capsys.readouterr().out
     assert seen["family"]["dominant"] == 2 and seen["family"]["delay_range"] == [0.005, 0.009]
     assert seen["family"]["remainder_samples"] == 3 and seen["family"]["nominal_delay"] == 5e-3
@@ -236,3 +236,17 @@ def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
     assert seen["design"][1]["input_limits"] is True
     assert "# PROVED" in text and "# MEASURED, not proved" in text and "# SAMPLED only" in text
     assert PARAMETER in text
+
+
+@pytest.mark.parametrize("argv, option", [(["design", "robust", "--dominant", "2"], "--dominant"),
+                                          (["design", "lqr", "--delay-range", "0.005", "0.009"], "--delay-range"),
+                                          (["design", "robust", "--model", "averaged", "--no-input-limits"],
+                                           "--no-input-limits")])
+def test_cli_maps_options_without_the_maps_design_are_refused(argv, option, capsys):
+    """The maps design's options are not silently ignored by the default (averaged) robust
+    design or another method: exit 2, a line naming the option and how to ask for the maps."""
+    from pyfmu.cli import main
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{option}: options of the robust design on the maps" in err and "--model sampled" in err
+    assert "Traceback" not in err

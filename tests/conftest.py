@@ -43,6 +43,16 @@ def sampled_plant():
     return DiscretePlant.from_dict(analysis.sampled_report("drosophila", delay=5e-3))
 
 
+@pytest.fixture(scope="session")
+def lqr_file(sampled_plant, tmp_path_factory):
+    """The LQR controller file of Drosophila on sampled_plant (5 ms delay), saved once: the
+    controller-FMU and closed-loop tests export and fly it (read-only)."""
+    from design.lqr import lqr
+    c = lqr(sampled_plant, sampled_plant.sample_time, delay=5e-3)
+    c.species = "drosophila"
+    return c.save(tmp_path_factory.mktemp("lqr") / "lqr.json")
+
+
 def dickinson_cl(alpha):
     """Dickinson et al. 1999 lift coefficient, alpha in rad (written out here, independently)."""
     return 0.225 + 1.58 * math.sin(math.radians(2.13 * math.degrees(alpha) - 7.20))

@@ -20,12 +20,10 @@ import pytest
 from design.closedloop import (MASTERS, ClosedLoopError, export_closed_loop, fly, libcosim_controller_values,
                                read_parameter_set)
 from design.controller import load_controller
-from design.lqr import lqr
 from design.verify import (DISTURBANCE_SCENARIOS, SCENARIOS, SUBSTEPS, UNSTEADY_TERMS, controller_reference,
                            disturbance_signals, simulate_closed_loop)
 from pyfmu.simulate import BODY_STATES, model_description
 
-DELAY = 5e-3
 SHORT = 12          # wingbeats where the states are compared sample by sample
 LONG = 40           # wingbeats where the settle times are compared (pitch 40 settles in ~10, roll 30 in ~21)
 
@@ -46,13 +44,6 @@ def available(master):
         pytest.skip("fmucontainer (pip install fmu-manipulation-toolbox) not installed")
     if master == "libcosim" and not has_libcosim():
         pytest.skip("libcosimpy not installed (pip install libcosimpy)")
-
-
-@pytest.fixture(scope="module")
-def lqr_file(sampled_plant, tmp_path_factory):
-    c = lqr(sampled_plant, sampled_plant.sample_time, delay=DELAY)
-    c.species = "drosophila"
-    return c.save(tmp_path_factory.mktemp("lqr") / "lqr.json")
 
 
 @pytest.fixture(scope="module")

@@ -19,20 +19,11 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 from design.export import export_controller
-from design.lqr import lqr
 from design.recovery import assess
 from design.verify import SCENARIOS, SUBSTEPS, controller_reference, simulate_closed_loop
 from pyfmu.simulate import BODY_STATES, operating_point
 
-DELAY = 5e-3
 WINGBEATS = 60
-
-
-@pytest.fixture(scope="module")
-def lqr_file(sampled_plant, tmp_path_factory):
-    c = lqr(sampled_plant, sampled_plant.sample_time, delay=DELAY)
-    c.species = "drosophila"
-    return c.save(tmp_path_factory.mktemp("lqr3") / "lqr.json")
 
 
 @pytest.fixture(scope="module")

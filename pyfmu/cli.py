@@ -409,9 +409,10 @@ def cmd_design(args) -> int:
                      "--remainder-samples": args.remainder_samples, "--remainder": args.remainder,
                      "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
     given = [name for name, value in maps_options.items() if value is not None]
-    if given and not (args.method == "robust" and model == "sampled"):
+    on_maps = args.method == "robust" and model == "sampled"
+    if given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled)")
-    if args.method == "robust" and model == "sampled":
+    if on_maps:
         from design.robust_maps import robust_polytope
         from pyfmu.polytope import map_family
         if args.sample_time and abs(args.sample_time - 1.0 / f) > 1e-9 / f:
@@ -427,8 +428,8 @@ def cmd_design(args) -> int:
     elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")
-    if args.method == "robust" and model == "sampled":
-        pass
+    if on_maps:
+        pass                    # designed above, on the family of maps
     elif args.method == "lqr":
         ctrl = lqr(plant, ts, delay=0.0 if args.continuous else args.delay,
                    effort=LQR_EFFORT if args.effort is None else args.effort,

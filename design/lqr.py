@@ -10,7 +10,7 @@ from scipy.linalg import solve_continuous_are, solve_discrete_are
 from .controller import StateFeedback
 from .mixer import VIRTUAL, mixer_matrix
 from .plant import DiscretePlant, Plant
-from .scaled import scaled_model, to_state_feedback, with_integrators
+from .scaled import scaled_model, to_state_feedback, unholdable_integrators, with_integrators
 
 # Bryson's rule defaults: the deviation each state may have, the range of each virtual control
 STATE_TOLERANCE = {"x": 5e-3, "y": 5e-3, "z": 5e-3, "u": 0.1, "v": 0.1, "w": 0.1,
@@ -59,6 +59,17 @@ DEFAULT_EFFORT = 1.0
 # much of it (docs/design.md, generated).
 DEFAULT_INTEGRAL_TIME = 0.1
 POSITION = ("x", "y", "z")
+# Integral action on the attitude: the pitch and yaw angles, the angles the five virtual controls
+# can hold at zero whatever constant torque or force offset the plant has (the steady-state rank
+# condition, ``design.scaled.unholdable_integrators``).  The roll angle cannot be held on its
+# own: at hover it is set by the side-force balance (the lateral controls make roll and yaw
+# torques, not side force), so its integrator is refused.  Without position integrators a
+# force offset leaves a position offset, which the recovery criterion does not judge
+# (design.recovery: angles and velocities), and the body is not pulled back through the
+# velocity band.  Drawn plants of the campaign are not trimmed by the nominal trim commands; the
+# proportional LQR then settles with the pitch off by several degrees (docs/campaign.md).
+ATTITUDE = ("theta", "psi")
+INTEGRAL_SETS = {"position": POSITION, "attitude": ATTITUDE}
 
 
 def lqr(plant: Plant | DiscretePlant, sample_time: float | None, delay: float = 0.0, tolerance=None, ranges=None,
@@ -75,7 +86,10 @@ def lqr(plant: Plant | DiscretePlant, sample_time: float | None, delay: float = 
     integral       names of states whose deviation is integrated (discrete design only), e.g.
                    POSITION = ("x", "y", "z"): xi[k+1] = xi[k] + T (x_i[k] - x_i,trim), weighted
                    Q = I after scaling by tolerance x integral_time [s]; a constant disturbance
-                   then leaves no steady deviation of those states.  Off by default."""
+                   then leaves no steady deviation of those states.  ATTITUDE = ("theta", "psi"):
+                   the angles the controls can hold (the drawn plants' trim offsets).  Refused
+                   (DesignError naming them) when the controls cannot hold them all at once
+                   (``design.scaled.unholdable_integrators``).  Off by default."""
     M = mixer_matrix(plant.inputs)
     x_scale, v_scale = bryson_weights(plant.states, VIRTUAL, tolerance, ranges)
     Sx, Sv = np.diag(x_scale), np.diag(v_scale)
@@ -103,6 +117,13 @@ def lqr(plant: Plant | DiscretePlant, sample_time: float | None, delay: float = 
         sm = scaled_model(plant, sample_time, delay, x_scale, v_scale)
         n_commands = sm.N - n                  # lag and delayed-command states
         if integral:
+            unknown = [s for s in integral if s not in plant.states]
+            culprits = [] if unknown else unholdable_integrators(sm, plant.states, integral)
+            if culprits:
+                raise DesignError(f"lqr: the virtual controls cannot hold the integrals of {', '.join(integral)} at "
+                                  f"once (steady-state rank condition); drop one of {', '.join(culprits)}"
+                                  + (" (the roll angle is set by the side-force balance at hover)"
+                                     if "phi" in culprits else ""))
             try:
                 sm = with_integrators(sm, plant.states, integral, sample_time, integral_time)
             except ValueError as exc:

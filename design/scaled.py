@@ -116,6 +116,31 @@ def scaled_discrete_model(plant: DiscretePlant, sample_time: float, delay: float
                        mixer=M, n=n, m=m)
 
 
+def unholdable_integrators(sm: ScaledModel, states, names) -> list[str]:
+    """The named states whose integrators the virtual controls cannot hold at once (empty if
+    they can).  Integral action drives the integrated deviations C z to zero in steady state;
+    a steady state (z, v) with z = F z + G v and C z = 0 exists and is unique in v for every
+    constant disturbance only if [[F - I, G], [C, 0]] has full row rank N + k (the classical
+    condition: as many independent integrated outputs as the controls can set, none of them
+    a transmission zero at 1).  Deficient: the states whose removal restores the rank (each is
+    tied to the others through the plant's own balance, e.g. the roll angle by the side force:
+    its integrator fights the one on y and the lateral controls cannot set both)."""
+    states = list(states)
+    idx = [states.index(s) for s in names]
+
+    def rank_ok(sel):
+        k = len(sel)
+        C = np.zeros((k, sm.N))
+        C[np.arange(k), sel] = 1.0
+        S = np.block([[sm.F - np.eye(sm.N), sm.G], [C, np.zeros((k, sm.m))]])
+        sv = np.linalg.svd(S, compute_uv=False)
+        return S.shape[0] <= S.shape[1] and sv[S.shape[0] - 1] > 1e-9 * sv[0]
+    if rank_ok(idx):
+        return []
+    culprits = [names[j] for j in range(len(idx)) if rank_ok(idx[:j] + idx[j + 1:])]
+    return culprits or list(names)
+
+
 def with_integrators(sm: ScaledModel, states, names, sample_time: float, integral_time: float) -> ScaledModel:
     """The model with integrator states appended: xi[k+1] = xi[k] + T (x_i[k] - x_i,trim) for
     each named state [SI unit of the state x s], scaled by tolerance x integral_time (Bryson:

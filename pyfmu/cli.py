@@ -395,6 +395,8 @@ def cmd_design(args) -> int:
     ts = None if args.continuous else (args.sample_time or 1.0 / f)
     if args.integral and args.method != "lqr":
         raise ValueError(f"--integral is for lqr, not {args.method}")
+    if args.integral_time is not None and not args.integral:
+        raise ValueError("--integral-time: give --integral STATES too")
     if ts is None and args.method != "lqr":
         raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
     # robust: the averaged box unless asked for the maps, which over the declared ranges take many
@@ -431,9 +433,13 @@ def cmd_design(args) -> int:
     if on_maps:
         pass                    # designed above, on the family of maps
     elif args.method == "lqr":
+        from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
+        integral = ()
+        if args.integral:
+            integral = INTEGRAL_SETS.get(args.integral) or tuple(s.strip() for s in args.integral.split(","))
         ctrl = lqr(plant, ts, delay=0.0 if args.continuous else args.delay,
-                   effort=LQR_EFFORT if args.effort is None else args.effort,
-                   integral=tuple(s.strip() for s in args.integral.split(",")) if args.integral else ())
+                   effort=LQR_EFFORT if args.effort is None else args.effort, integral=integral,
+                   integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time)
     elif args.method == "hinfsyn":
         from design.hinfsyn import DEFAULT_EFFORT as HINFSYN_EFFORT, hinfsyn
         ctrl = hinfsyn(plant, ts, delay=args.delay,
@@ -803,7 +809,11 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--continuous", action="store_true", help="continuous-time design (no delay)")
     d.add_argument("--effort", type=positive_float, default=None, help="control-effort weight (> 0) on the Bryson-scaled problem (default: 1 for lqr and hinfsyn, 10 for hinf)")
     d.add_argument("--integral", nargs="?", const="x,y,z", default=None, metavar="STATES",
-                   help="lqr: integral action on these states, comma-separated (default when given alone: x,y,z)")
+                   help="lqr: integral action on these states, comma-separated, or 'position' (x,y,z) or 'attitude' "
+                        "(theta,psi: the angles the controls can hold; removes the drawn plants' trim offsets, "
+                        "docs/campaign.md) (default when given alone: x,y,z)")
+    d.add_argument("--integral-time", type=positive_float, default=None, metavar="SECONDS",
+                   help="lqr --integral: the integral time T_i [s] of the Bryson scaling (default 0.1)")
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
                         "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection)")

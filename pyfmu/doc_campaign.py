@@ -16,7 +16,7 @@ from pathlib import Path
 
 from . import doc_design
 
-DESIGNS = ("lqr", "peak", "lmi", "robust", "fly")
+DESIGNS = ("lqr", "lqr_attitude", "peak", "lmi", "robust", "fly")
 SAMPLES = 2              # plants per campaign: small, so that the tests rerun it
 SEED = 1
 WINGBEATS = 60

@@ -70,7 +70,7 @@ def _makers():
     from design.hinf import hinf
     from design.hinfsyn import hinfsyn
     from design.lmi import lmi_pole_placement
-    from design.lqr import POSITION, lqr
+    from design.lqr import ATTITUDE, POSITION, lqr
     from design.peak import peak_bound
     from design.robust import robust_pole_placement
     S, A, T = sampled_plant(), averaged_plant(), period()
@@ -79,6 +79,8 @@ def _makers():
         # the defaults of `hoverfmu design` (and of the demo)
         "lqr": (lambda: lqr(S, T, delay=DELAY), False),
         "lqr_integral": (lambda: lqr(S, T, delay=DELAY, integral=POSITION), False),
+        # hoverfmu design lqr --integral attitude (docs/campaign.md)
+        "lqr_attitude": (lambda: lqr(S, T, delay=DELAY, integral=ATTITUDE), False),
         "hinf": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "hinfsyn": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "lmi": (lambda: lmi_pole_placement(S, T, delay=DELAY, decay_rate=20.0), False),

@@ -412,8 +412,16 @@ def cmd_design(args) -> int:
                      "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
-    if given and not on_maps:
-        raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled)")
+    # lqr --delay-range: one gain over the maps at the delay nodes and the declared parameters
+    over_delays = args.method == "lqr" and args.delay_range is not None
+    if over_delays:
+        wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed")]
+        if wrong or args.continuous or model != "sampled" or args.sample_time:
+            raise ValueError("lqr --delay-range: on the one-wingbeat maps only (no --continuous, --model averaged, "
+                             f"--sample-time{', ' + ', '.join(wrong) if wrong else ''})")
+    elif given and not on_maps:
+        raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled) "
+                         "or of lqr --delay-range")
     if on_maps:
         from design.robust_maps import robust_polytope
         from pyfmu.polytope import map_family
@@ -432,6 +440,19 @@ def cmd_design(args) -> int:
                                         origin=f"sampled model of {args.species}")
     if on_maps:
         pass                    # designed above, on the family of maps
+    elif over_delays:
+        from design import lqr_delays as LD
+        from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
+        integral = ()
+        if args.integral:
+            integral = INTEGRAL_SETS.get(args.integral) or tuple(s.strip() for s in args.integral.split(","))
+        ctrl = LD.over_declared_uncertainty(
+            args.species, tuple(args.delay_range), delay=args.delay,
+            dominant=LD.DEFAULT_DOMINANT if args.dominant is None else args.dominant,
+            remainder_samples=LD.DEFAULT_REMAINDER_SAMPLES if args.remainder_samples is None else args.remainder_samples,
+            seed=LD.DEFAULT_SEED if args.seed is None else args.seed,
+            effort=LD.DEFAULT_RANGE_EFFORT if args.effort is None else args.effort, integral=integral,
+            integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time)
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -481,6 +502,20 @@ def cmd_design(args) -> int:
             f"{v} {math.degrees(lim):.0f} deg" for v, lim in zip(out["virtual_inputs"], out["virtual_limits"])))
     if args.method in ("robust", "peak"):
         print("\n".join(_robust_lines(cert) if args.method == "robust" else _peak_lines(cert)))
+        if args.out:
+            print(f"wrote {args.out}")
+        return 0
+    if "node_delays_s" in cert:          # lqr --delay-range (design.lqr_delays)
+        maps = cert.get("maps") or {}
+        fam = maps.get("family")
+        print(f"# one gain over {len(cert['node_delays_s'])} maps (the nominal plant at "
+              f"{', '.join(f'{d * 1e3:.1f}' for d in maps.get('nominal_delay_nodes_s', []))} ms"
+              + (f"; {fam['vertices']} vertices of {', '.join(fam['dominant'])} at the delay nodes and "
+                 f"{fam['drawn_plants']} drawn plants (seed {fam['seed']})" if fam else "") + ")")
+        print(f"# closed loop spectral radius {cert['value']:.4f} at the maps (worst), "
+              f"{max(cert['check_spectral_radius'], default=float('nan')):.4f} at {len(cert['check_delays_s'])} check "
+              f"maps; internal delay {cert['internal_delay_s'] * 1e3:.2f} ms; cost {cert['start_cost']:.4g} -> "
+              f"{cert['cost']:.4g} (started from the LQR with effort {cert['start_effort']:g})")
         if args.out:
             print(f"wrote {args.out}")
         return 0
@@ -822,7 +857,10 @@ def make_parser() -> argparse.ArgumentParser:
                         "move the one-wingbeat map most, measured (default 1; each more doubles the vertices and "
                         "the synthesis takes minutes per solve)")
     d.add_argument("--delay-range", type=nonnegative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
-                   help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range)")
+                   help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range); "
+                        "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
+                        "parameters (--dominant, default 2; --remainder-samples, default 12; --seed, default 3; "
+                        "effort default 30; design.lqr_delays; a few minutes)")
     d.add_argument("--remainder-samples", type=int, default=None, metavar="N",
                    help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
     d.add_argument("--remainder", choices=("points", "ball"), default=None,

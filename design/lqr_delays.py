@@ -1,0 +1,231 @@
+"""LQR over a range of sensing-to-wing delays: one gain for the one-wingbeat maps at several delays.
+
+The discrete LQR of ``design.lqr`` is made for one delay: its internal states (the command
+filter's state and the delayed commands, as that delay lays them out) predict the plant for that
+delay, and the optimal gain leans on the prediction.  Made at 5 ms, the Drosophila LQR is
+unstable on its own map from 7 ms on; made at 9 ms, at 8 and 10 ms (docs/campaign.md).  The
+flies' delay spans 5-12 ms.
+
+Here the controller has the structure of ``design.lqr``'s, made for one internal delay (the
+middle of the range by default), with its integrators, and one gain K is chosen for the sampled
+maps P_i at several delays (the delay nodes), minimizing the sum of their LQR costs
+
+    J(K) = sum_i tr(S_i Sigma0),   S_i = A_i^T S_i A_i + Q + C^T K^T R K C,   A_i = F_i - G_i K C,
+
+A_i the closed loop of the map P_i (its own delay laid out as states, ``design.scaled``) with
+the controller (its internal states propagated from its commands and, for the integrators, from
+the measured state), y = C xi = (x, w) what the law reads.  Q and R are those of ``design.lqr``
+(Bryson-scaled, Q = I on the body states and the integrators, R = effort I); Sigma0 = I on the
+body states (the cost of a unit initial deviation of each, scaled).  A static output feedback
+over several plants: non-convex, minimized by L-BFGS with the exact gradient
+2 sum_i (R K C - G_i^T S_i A_i) Y_i C^T (Y_i = A_i Y_i A_i^T + Sigma0; Levine & Athans 1970),
+started from a single-delay LQR (``design.lqr``, at the internal delay) with the effort raised
+until it stabilizes every node; the cost is infinite where any map's closed loop is unstable, so
+every iterate stabilizes every node.
+
+Certificate (checked on the numbers): the closed-loop spectral radius at every node and at every
+check map (other delays between the nodes), all below one.  Proved: stability of the linear
+sampled loop at those maps only (not between them, not on the nonlinear FMU); the campaign
+samples the rest (docs/campaign.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
+from scipy.optimize import minimize
+
+from .controller import StateFeedback
+from .lqr import DEFAULT_EFFORT, DEFAULT_INTEGRAL_TIME, DesignError, bryson_weights, lqr
+from .mixer import VIRTUAL
+from .plant import DiscretePlant
+from .scaled import scaled_model, to_state_feedback, with_integrators
+
+START_EFFORTS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)   # the starting LQR's effort, tried in turn
+ITERATIONS = 400
+RESTARTS = 60             # BFGS restarts at most
+GAIN = 1e-4               # stop when a restart lowers the cost by less than this fraction
+OUTSIDE = 1e30            # the cost outside the stabilizing set (the line search steps back)
+
+
+def _radius(A) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float = DEFAULT_EFFORT, integral=(),
+                    integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None, ranges=None,
+                    iterations: int = ITERATIONS, delay: float | None = None, info: dict | None = None) -> StateFeedback:
+    """One gain for the sampled maps ``plants`` (DiscretePlant, one sample time, any delays: the
+    nodes; module docstring), checked also at the maps ``check``.  internal: the map whose delay
+    the controller's internal states lay out, whose trim and delay the file carries.  integral,
+    integral_time, effort, tolerance, ranges: as ``design.lqr``.  DesignError when no start
+    stabilizes every node or the certificate fails."""
+    plants, check = list(plants), list(check)
+    if not plants:
+        raise DesignError("lqr over delays: no maps")
+    T = internal.sample_time
+    for p in [*plants, *check]:
+        if abs(p.sample_time - T) > 1e-9 * T or tuple(p.states) != tuple(internal.states) \
+                or tuple(p.inputs) != tuple(internal.inputs):
+            raise DesignError("lqr over delays: every map must have the internal map's sample time, states and inputs")
+    states = tuple(internal.states)
+    integral = tuple(integral or ())
+    x_scale, v_scale = bryson_weights(states, VIRTUAL, tolerance, ranges)
+    n, m = len(states), len(VIRTUAL)
+    # the controller's internal model (scaled): lag, delayed commands at the internal delay, integrators
+    sm0 = scaled_model(internal, T, internal.delay, x_scale, v_scale)
+    n_commands = sm0.N - n
+    if integral:
+        sm0 = with_integrators(sm0, states, integral, T, integral_time)
+    nw = sm0.N - n
+    Fw, Gw, Hw = sm0.F[n:, n:], sm0.G[n:], sm0.F[n:, :n]
+
+    def loop(p):
+        """(F, G, C, Q) of the map p closed with the controller's internal states: xi = (z_p, w)."""
+        sm = scaled_model(p, T, p.delay, x_scale, v_scale)
+        Nz = sm.N
+        F = np.block([[sm.F, np.zeros((Nz, nw))], [np.hstack([Hw, np.zeros((nw, Nz - n))]), Fw]])
+        G = np.vstack([sm.G, Gw])
+        C = np.zeros((n + nw, Nz + nw))
+        C[:n, :n] = np.eye(n)
+        C[n:, Nz:] = np.eye(nw)
+        q = np.full(Nz + nw, 1e-6)
+        q[:n] = 1.0
+        q[Nz + n_commands:] = 1.0                 # the integrators
+        return F, G, C, np.diag(q)
+
+    loops = [loop(p) for p in plants]
+    checks = [loop(p) for p in check]
+    R = effort * np.eye(m)
+
+    def closed(K, F, G, C):
+        return F - G @ K @ C
+
+    def worst(K, which):
+        return max(_radius(closed(K, F, G, C)) for F, G, C, _ in which)
+
+    def cost(k):
+        K = k.reshape(m, n + nw)
+        J, grad = 0.0, np.zeros((m, n + nw))
+        for F, G, C, Q in loops:
+            A = closed(K, F, G, C)
+            if _radius(A) >= 1.0:
+                return OUTSIDE, np.zeros(k.size)
+            Sigma0 = np.zeros(A.shape)
+            Sigma0[:n, :n] = np.eye(n)
+            S = solve_discrete_lyapunov(A.T, Q + C.T @ K.T @ R @ K @ C)
+            Y = solve_discrete_lyapunov(A, Sigma0)
+            J += float(np.trace(S @ Sigma0))
+            grad += 2.0 * (R @ K @ C - G.T @ S @ A) @ Y @ C.T
+        return J, grad.ravel()
+
+    start = None
+    # the start: the single-delay LQR with these weights, else with Bryson's defaults (a start need
+    # only stabilize; its SI gain is read in this problem's scaling)
+    for tol in ([tolerance, None] if tolerance else [None]):
+        for e in START_EFFORTS:
+            c0 = lqr(internal, T, delay=internal.delay, effort=e, integral=integral, integral_time=integral_time,
+                     tolerance=tol, ranges=ranges)
+            K0 = np.diag(1 / v_scale) @ c0.K @ np.diag(np.concatenate([x_scale, sm0.w_scale]))
+            if worst(K0, loops) < 1.0:
+                start = (e, K0)
+                break
+        if start is not None:
+            break
+    if start is None:
+        raise DesignError(f"lqr over delays: no single-delay LQR (effort up to {START_EFFORTS[-1]:g}) stabilizes every "
+                          f"node ({', '.join(f'{p.delay * 1e3:g}' for p in plants)} ms) to start from")
+    J0, _ = cost(start[1].ravel())
+    # BFGS, restarted while it gains: its line search stops at the cliff of the stabilizing set's
+    # boundary (the cost jumps to OUTSIDE) after a few steps, and a fresh start steps on
+    k, J, steps, rounds = start[1].ravel(), J0, 0, 0
+    while rounds < RESTARTS and steps < iterations:
+        res = minimize(cost, k, jac=True, method="BFGS", options={"maxiter": iterations - steps})
+        steps += int(res.nit) + 1
+        rounds += 1
+        if not res.fun < J * (1 - GAIN):
+            if res.fun < J:
+                k, J = res.x, float(res.fun)
+            break
+        k, J = res.x, float(res.fun)
+    K_s = k.reshape(m, n + nw)
+    radii = [_radius(closed(K_s, F, G, C)) for F, G, C, _ in loops]
+    check_radii = [_radius(closed(K_s, F, G, C)) for F, G, C, _ in checks]
+    if max(radii + check_radii) >= 1.0:
+        raise DesignError(f"lqr over delays: certificate fails (spectral radius {max(radii):.4f} at the nodes, "
+                          f"{max(check_radii, default=0.0):.4f} at the checks)")
+    certificate = {
+        "closed_loop": "spectral radius, the largest over the delay nodes", "value": max(radii),
+        "spectral_radius_per_node": radii, "node_delays_s": [float(p.delay) for p in plants],
+        "check_spectral_radius": check_radii, "check_delays_s": [float(p.delay) for p in check],
+        "internal_delay_s": float(internal.delay), "cost": float(J), "start_cost": float(J0),
+        "start_effort": start[0], "iterations": steps, "restarts": rounds, "effort": effort,
+        "integral_states": list(integral), "integral_time": integral_time if integral else None,
+        "input_time_constant": internal.input_time_constant,
+        "slowest_decay_rate": -math.log(max(radii + check_radii)) / T,
+        **({"maps": info} if info else {}),
+        "proved": "stability of the linear sampled loop (spectral radius below one) at each delay node and check "
+                  "delay, on the numbers; not between them, not on the nonlinear FMU",
+        "sampled": "other delays, the declared parameters, the sampling phase, large perturbations, saturation: "
+                   "the campaign (docs/campaign.md)",
+    }
+    ctrl = to_state_feedback(sm0, K_s, internal, "lqr_delays", T, internal.delay if delay is None else float(delay),
+                             certificate)
+    ctrl.certificate["design_model"] = ("one-wingbeat maps of the FMU at the sampled trim (pyfmu.sampled) at the delay "
+                                        "nodes, one gain for all (design.lqr_delays)")
+    return ctrl
+
+
+# the CLI's defaults (docs/campaign.md): the effort and the family the campaign was measured with
+DEFAULT_RANGE_EFFORT = 30.0
+DEFAULT_DOMINANT = 2
+DEFAULT_REMAINDER_SAMPLES = 12
+DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
+NODE_SPACING = 1e-3       # [s] between the nominal plant's delay nodes
+
+
+def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, delay: float = 5e-3,
+                              family: bool = True, dominant: int = DEFAULT_DOMINANT,
+                              remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = DEFAULT_SEED,
+                              effort: float = DEFAULT_RANGE_EFFORT, integral=("theta", "psi"),
+                              integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None) -> StateFeedback:
+    """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
+    NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked
+    half-way between them; with ``family``, also the vertices of the ``dominant`` parameters that
+    move the map most at the family's delay nodes and ``remainder_samples`` plants drawn from the
+    declared distributions (``pyfmu.polytope.map_family``, seeded by ``seed``).  The controller's
+    internal delay is the middle of the range; the file carries ``delay`` (what verify flies)."""
+    from pyfmu import analysis
+    from pyfmu.species import load_species
+    sp = load_species(species)
+    unc = sp.uncertainty.get("sensing_delay")
+    if delay_range is None:
+        if unc is None:
+            raise DesignError(f"lqr over delays: {species} declares no sensing_delay range; give delay_range")
+        delay_range = (unc.low, unc.high)
+    lo, hi = (float(x) for x in delay_range)
+    if not 0 <= lo < hi:
+        raise DesignError(f"lqr over delays: delay range [{lo}, {hi}] s must have 0 <= low < high")
+    rep = analysis.linearize_report(species)
+    T = 1.0 / rep["trim"]["inputs"]["frequency"]
+
+    def nominal(d):
+        return DiscretePlant.from_dict(analysis.sampled_report(species, T, d), origin=f"sampled model of {species}")
+    count = max(2, int(math.ceil((hi - lo) / NODE_SPACING - 1e-9)) + 1)
+    nodes = list(np.linspace(lo, hi, count))
+    plants = [nominal(d) for d in nodes]
+    check = [nominal(0.5 * (a + b)) for a, b in zip(nodes[:-1], nodes[1:])]
+    info = {"nominal_delay_nodes_s": [float(d) for d in nodes], "family": None}
+    if family:
+        from pyfmu.polytope import map_family
+        fam = map_family(species, dominant=dominant, delay_range=(lo, hi), nominal_delay=lo,
+                         remainder_samples=remainder_samples, seed=seed)
+        drawn = [r for r in fam.remainder if r.label.startswith("drawn")]
+        plants += [v.plant for v in fam.vertices] + [r.plant for r in drawn]
+        check += [r.plant for r in fam.remainder if not r.label.startswith("drawn")]
+        info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],
+                          "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
+                          "checked_one_at_a_time_ends": len(fam.remainder) - len(drawn)}
+    return delay_range_lqr(plants, internal=nominal(0.5 * (lo + hi)), check=check, effort=effort, integral=integral,
+                           integral_time=integral_time, tolerance=tolerance, delay=delay, info=info)

@@ -1,0 +1,83 @@
+"""One LQR gain over the one-wingbeat maps at several delays (design.lqr_delays): its certificate
+against an independent construction of each closed loop, the single-delay LQR it replaces being
+unstable at the long delay, and the long delay on the flapping FMU."""
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from design.lqr import ATTITUDE, DesignError, lqr
+from design.lqr_delays import delay_range_lqr
+from design.scaled import closed_loop_on_delayed_model
+from design.verify import controller_reference, simulate_closed_loop
+
+NODES_MS = (5.0, 8.5, 12.0)
+CHECKS_MS = (6.75, 10.25)
+
+
+@pytest.fixture(scope="module")
+def maps(sampled_plant):
+    from design.plant import DiscretePlant
+    from pyfmu import analysis
+    T = sampled_plant.sample_time
+
+    def at(ms):
+        return DiscretePlant.from_dict(analysis.sampled_report("drosophila", T, ms * 1e-3))
+    return {ms: at(ms) for ms in (*NODES_MS, *CHECKS_MS)}
+
+
+@pytest.fixture(scope="module")
+def over_delays(maps):
+    return delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[8.5], check=[maps[d] for d in CHECKS_MS],
+                           integral=ATTITUDE, effort=30.0, delay=5e-3)
+
+
+def _radius(ctrl, plant):
+    """The spectral radius of the SI controller file's law closed around the exact delayed model
+    of the map at the map's own delay (design.scaled.closed_loop_on_delayed_model: the law from
+    the file's matrices, not the design's scaled loop)."""
+    c = copy.copy(ctrl)
+    c.delay = plant.delay
+    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(c, plant)))))
+
+
+def test_one_gain_holds_every_delay_node_and_check(over_delays, maps):
+    """Every node and check delay: the file's law is stable on the map, with the radius the
+    certificate states; the cost did not rise from the start; the file carries the delay asked."""
+    cert = over_delays.certificate
+    for d, r in zip(NODES_MS, cert["spectral_radius_per_node"]):
+        assert _radius(over_delays, maps[d]) == pytest.approx(r, rel=1e-8)
+        assert r < 1
+    for d, r in zip(CHECKS_MS, cert["check_spectral_radius"]):
+        assert _radius(over_delays, maps[d]) == pytest.approx(r, rel=1e-8)
+        assert r < 1
+    assert cert["cost"] <= cert["start_cost"]
+    assert over_delays.delay == 5e-3 and cert["internal_delay_s"] == pytest.approx(8.5e-3)
+    assert cert["integral_states"] == list(ATTITUDE)
+
+
+def test_the_single_delay_lqr_does_not_hold_the_range(maps):
+    """The LQR made for 5 ms (same integrators) is unstable on the 12 ms map: the reason for the
+    design over the range."""
+    single = lqr(maps[5.0], maps[5.0].sample_time, delay=5e-3, integral=ATTITUDE)
+    assert _radius(single, maps[5.0]) < 1
+    assert _radius(single, maps[12.0]) > 1
+
+
+def test_refuses_what_it_cannot_make(maps):
+    with pytest.raises(DesignError, match="no maps"):
+        delay_range_lqr([], internal=maps[5.0])
+    with pytest.raises(DesignError, match="cannot hold"):
+        delay_range_lqr([maps[5.0]], internal=maps[5.0], integral=("phi", "theta", "psi"))
+
+
+def test_long_delay_on_the_fmu(fmu, over_delays, maps):
+    """Pitch 10 deg on the nominal flapping FMU with a 12 ms delay: the design over the range
+    recovers, the 5 ms LQR does not."""
+    single = lqr(maps[5.0], maps[5.0].sample_time, delay=5e-3, integral=ATTITUDE)
+    runs = {name: simulate_closed_loop(c, fmu, controller_reference(c), {"theta": math.radians(10)}, wingbeats=80,
+                                       name="pitch10", delay=12e-3)
+            for name, c in (("range", over_delays), ("single", single))}
+    assert runs["range"].recovery.recovered, runs["range"].recovery.reason
+    assert not runs["single"].recovery.recovered

@@ -44,6 +44,7 @@ from .scaled import scaled_model, to_state_feedback, with_integrators
 
 START_EFFORTS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)   # the starting LQR's effort, tried in turn
 ITERATIONS = 400
+DISCOUNT_STEPS = 30       # steps of the discount towards the decay rate at most
 RESTARTS = 60             # BFGS restarts at most
 GAIN = 1e-4               # stop when a restart lowers the cost by less than this fraction
 OUTSIDE = 1e30            # the cost outside the stabilizing set (the line search steps back)
@@ -55,7 +56,8 @@ def _radius(A) -> float:
 
 def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float = DEFAULT_EFFORT, integral=(),
                     integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None, ranges=None,
-                    iterations: int = ITERATIONS, delay: float | None = None, info: dict | None = None) -> StateFeedback:
+                    iterations: int = ITERATIONS, delay: float | None = None, info: dict | None = None,
+                    decay_rate: float = 0.0) -> StateFeedback:
     """One gain for the sampled maps ``plants`` (DiscretePlant, one sample time, any delays: the
     nodes; module docstring), checked also at the maps ``check``.  internal: the map whose delay
     the controller's internal states lay out, whose trim and delay the file carries.  integral,
@@ -105,19 +107,22 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     def worst(K, which):
         return max(_radius(closed(K, F, G, C)) for F, G, C, _ in which)
 
-    def cost(k):
+    def cost(k, gamma=1.0):
+        """The summed cost of the discounted loops gamma A_i (gamma > 1: a decay rate asked) and
+        its gradient in K."""
         K = k.reshape(m, n + nw)
         J, grad = 0.0, np.zeros((m, n + nw))
         for F, G, C, Q in loops:
             A = closed(K, F, G, C)
-            if _radius(A) >= 1.0:
+            Ad = gamma * A
+            if _radius(Ad) >= 1.0:
                 return OUTSIDE, np.zeros(k.size)
             Sigma0 = np.zeros(A.shape)
             Sigma0[:n, :n] = np.eye(n)
-            S = solve_discrete_lyapunov(A.T, Q + C.T @ K.T @ R @ K @ C)
-            Y = solve_discrete_lyapunov(A, Sigma0)
+            S = solve_discrete_lyapunov(Ad.T, Q + C.T @ K.T @ R @ K @ C)
+            Y = solve_discrete_lyapunov(Ad, Sigma0)
             J += float(np.trace(S @ Sigma0))
-            grad += 2.0 * (R @ K @ C - G.T @ S @ A) @ Y @ C.T
+            grad += 2.0 * (R @ K @ C - gamma ** 2 * G.T @ S @ A) @ Y @ C.T
         return J, grad.ravel()
 
     start = None
@@ -139,20 +144,36 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     J0, _ = cost(start[1].ravel())
     # BFGS, restarted while it gains: its line search stops at the cliff of the stabilizing set's
     # boundary (the cost jumps to OUTSIDE) after a few steps, and a fresh start steps on
-    k, J, steps, rounds = start[1].ravel(), J0, 0, 0
-    while rounds < RESTARTS and steps < iterations:
-        res = minimize(cost, k, jac=True, method="BFGS", options={"maxiter": iterations - steps})
-        steps += int(res.nit) + 1
-        rounds += 1
-        if not res.fun < J * (1 - GAIN):
+    def descend(k, J, gamma, budget):
+        steps = rounds = 0
+        while rounds < RESTARTS and steps < budget:
+            res = minimize(cost, k, args=(gamma,), jac=True, method="BFGS", options={"maxiter": budget - steps})
+            steps += int(res.nit) + 1
+            rounds += 1
+            gained = res.fun < J * (1 - GAIN)
             if res.fun < J:
                 k, J = res.x, float(res.fun)
-            break
-        k, J = res.x, float(res.fun)
+            if not gained:
+                break
+        return k, J, steps, rounds
+
+    k, J, steps, rounds = descend(start[1].ravel(), J0, 1.0, iterations)
+    # a decay rate asked: raise the discount gamma towards exp(decay_rate T) from the stable gain,
+    # each step within the current gain's margin (so the start of each descent is admissible)
+    target, gamma, raised = math.exp(decay_rate * T), 1.0, 0
+    while gamma < target:
+        if raised == DISCOUNT_STEPS:
+            raise DesignError(f"lqr over delays: the decay rate {decay_rate:g}/s is not reached over the maps "
+                              f"(worst spectral radius {worst(k.reshape(m, n + nw), loops):.4f} after {raised} steps, "
+                              f"asked below {1 / target:.4f})")
+        gamma = min(target, 0.5 * (gamma + 1.0 / worst(k.reshape(m, n + nw), loops)))
+        k, _, s_, r_ = descend(k, cost(k, gamma)[0], gamma, iterations)
+        steps, rounds, raised = steps + s_, rounds + r_, raised + 1
+    J = cost(k)[0]
     K_s = k.reshape(m, n + nw)
     radii = [_radius(closed(K_s, F, G, C)) for F, G, C, _ in loops]
     check_radii = [_radius(closed(K_s, F, G, C)) for F, G, C, _ in checks]
-    if max(radii + check_radii) >= 1.0:
+    if max(radii) >= math.exp(-decay_rate * T) * (1 + 1e-12) or max(radii + check_radii) >= 1.0:
         raise DesignError(f"lqr over delays: certificate fails (spectral radius {max(radii):.4f} at the nodes, "
                           f"{max(check_radii, default=0.0):.4f} at the checks)")
     certificate = {
@@ -160,7 +181,8 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         "spectral_radius_per_node": radii, "node_delays_s": [float(p.delay) for p in plants],
         "check_spectral_radius": check_radii, "check_delays_s": [float(p.delay) for p in check],
         "internal_delay_s": float(internal.delay), "cost": float(J), "start_cost": float(J0),
-        "start_effort": start[0], "iterations": steps, "restarts": rounds, "effort": effort,
+        "start_effort": start[0], "iterations": steps, "restarts": rounds, "decay_rate": decay_rate,
+        "required_radius_at_nodes": math.exp(-decay_rate * T), "effort": effort,
         "integral_states": list(integral), "integral_time": integral_time if integral else None,
         "input_time_constant": internal.input_time_constant,
         "slowest_decay_rate": -math.log(max(radii + check_radii)) / T,
@@ -189,7 +211,8 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
                               family: bool = True, dominant: int = DEFAULT_DOMINANT,
                               remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = DEFAULT_SEED,
                               effort: float = DEFAULT_RANGE_EFFORT, integral=("theta", "psi"),
-                              integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None) -> StateFeedback:
+                              integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
+                              decay_rate: float = 0.0) -> StateFeedback:
     """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
     NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked
     half-way between them; with ``family``, also the vertices of the ``dominant`` parameters that
@@ -228,4 +251,5 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
                           "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
                           "checked_one_at_a_time_ends": len(fam.remainder) - len(drawn)}
     return delay_range_lqr(plants, internal=nominal(0.5 * (lo + hi)), check=check, effort=effort, integral=integral,
-                           integral_time=integral_time, tolerance=tolerance, delay=delay, info=info)
+                           integral_time=integral_time, tolerance=tolerance, delay=delay, info=info,
+                           decay_rate=decay_rate)

@@ -452,7 +452,8 @@ def cmd_design(args) -> int:
             remainder_samples=LD.DEFAULT_REMAINDER_SAMPLES if args.remainder_samples is None else args.remainder_samples,
             seed=LD.DEFAULT_SEED if args.seed is None else args.seed,
             effort=LD.DEFAULT_RANGE_EFFORT if args.effort is None else args.effort, integral=integral,
-            integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time)
+            integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time,
+            decay_rate=args.decay_rate or 0.0)
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -851,7 +852,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --integral: the integral time T_i [s] of the Bryson scaling (default 0.1)")
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
-                        "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection)")
+                        "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection; lqr "
+                        "--delay-range: every map's spectral radius below exp(-rate T), default 0: stability only)")
     d.add_argument("--dominant", type=int, default=None, metavar="K",
                    help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "
                         "move the one-wingbeat map most, measured (default 1; each more doubles the vertices and "

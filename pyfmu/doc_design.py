@@ -457,6 +457,11 @@ def integral_block() -> str:
     lines += ["", f"The attitude the fly needs under a disturbance stays: φ = {_m(_mean_tail(sf, 'phi'), '.1f')}° under the "
               f"side force (−atan 0.1 = {_m(-math.degrees(math.atan(0.1)), '.1f')}°), θ = {_m(_mean_tail(pt, 'theta'), '.1f')}° under "
               "the pitch torque."]
+    att = design("lqr_attitude").certificate
+    pa, pp = run("lqr_attitude", "pitch_torque_step", wingbeats=200), run("lqr", "pitch_torque_step", wingbeats=200)
+    lines += ["", f"With the attitude integrated instead (`--integral attitude`: θ, ψ; spectral radius {att['value']:.4f}) "
+              f"the pitch torque leaves θ = {_m(_mean_tail(pa, 'theta'), '.2f')}° (the LQR without integrators: "
+              f"{_m(_mean_tail(pp, 'theta'), '.1f')}°) and x {_m(_mean_tail(pa, 'x') * 1e3, '.3g')} mm."]
     return "\n".join(lines)
 
 
@@ -664,7 +669,7 @@ def large_block() -> str:
 
 def values() -> dict[str, float]:
     """The values docs/design.md marks with <!-- check: design.KEY --> (in the units printed there)."""
-    from design import hinf as H, hinfsyn as HS, lqr as L, robust as R
+    from design import hinf as H, hinfsyn as HS, lqr as L, lqr_delays as LD, robust as R
     from . import analysis
     smp = analysis.sampled_report(SPECIES, delay=DELAY)
     T = period()
@@ -687,6 +692,9 @@ def values() -> dict[str, float]:
         "crossover_per_s": HS.SENSOR_NOISE["q"] / HS.SENSOR_NOISE["theta"],
         "crossover_hz": HS.SENSOR_NOISE["q"] / HS.SENSOR_NOISE["theta"] / (2 * math.pi),
         "hinfsyn_order": design("hinfsyn").certificate["controller_order"],
+        "delays_effort": LD.DEFAULT_RANGE_EFFORT, "delays_seed": LD.DEFAULT_SEED,
+        "delays_remainder": LD.DEFAULT_REMAINDER_SAMPLES, "delays_dominant": LD.DEFAULT_DOMINANT,
+        "delays_node_ms": LD.NODE_SPACING * 1e3,
     }
     out.update({"orbit_u_mm_s": orbit["u"] * 1e3, "orbit_theta_deg": math.degrees(orbit["theta"]),
                 "orbit_q": orbit["q"], "orbit_w_mm_s": orbit["w"] * 1e3, "wingbeats": WINGBEATS})

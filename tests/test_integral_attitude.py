@@ -127,3 +127,28 @@ def test_campaign_attitude_integral_recovers_drawn_plants_the_proportional_does_
                            delay_range=(0.005, 0.00501), sampling_phase=(0.0, 0.001))
     rate = result.table.groupby("design")["recovered"].mean()
     assert rate["attitude"] >= 2 / 3 and rate["proportional"] <= 1 / 6, rate.to_dict()
+
+
+def test_cli_integral_attitude_and_refusals(tmp_path):
+    """`--integral attitude` names theta, psi; roll and a bare --integral-time are refused with a
+    one-line error naming the option; the file loads and carries the integrators."""
+    import json
+    import subprocess
+    import sys
+    from design.controller import load_controller
+
+    def hoverfmu(*args):
+        return subprocess.run([sys.executable, "-m", "pyfmu.cli", *args], capture_output=True, text=True, timeout=300)
+    path = tmp_path / "att.json"
+    proc = hoverfmu("design", "lqr", "--integral", "attitude", "--integral-time", "0.05", "--out", str(path))
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(path.read_text())
+    assert d["certificate"]["integral_states"] == ["theta", "psi"] and d["certificate"]["integral_time"] == 0.05
+    ctrl = load_controller(path)
+    assert ctrl.n_internal == len(d["F_internal"]) and np.count_nonzero(ctrl.H_internal) == 2
+    proc = hoverfmu("design", "lqr", "--integral", "phi,theta")
+    assert proc.returncode == 2 and "drop one of phi" in proc.stderr
+    proc = hoverfmu("design", "lqr", "--integral-time", "0.05")
+    assert proc.returncode == 2 and "--integral-time" in proc.stderr
+    proc = hoverfmu("design", "lmi", "--delay-range", "0.005", "0.012")
+    assert proc.returncode == 2 and "--delay-range" in proc.stderr

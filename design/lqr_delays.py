@@ -201,6 +201,10 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
 
 # the CLI's defaults (docs/campaign.md): the effort and the family the campaign was measured with
 DEFAULT_RANGE_EFFORT = 30.0
+# [1/s]: without a decay rate the shared gain is slow (most runs of a campaign still move faster
+# than the 0.02 m/s band at the end); at 8/s a campaign recovered several times more
+# (docs/campaign.md, measured and not recorded)
+DEFAULT_RANGE_DECAY_RATE = 8.0
 DEFAULT_DOMINANT = 2
 DEFAULT_REMAINDER_SAMPLES = 12
 DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
@@ -212,7 +216,7 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
                               remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = DEFAULT_SEED,
                               effort: float = DEFAULT_RANGE_EFFORT, integral=("theta", "psi"),
                               integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
-                              decay_rate: float = 0.0) -> StateFeedback:
+                              decay_rate: float = DEFAULT_RANGE_DECAY_RATE) -> StateFeedback:
     """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
     NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked
     half-way between them; with ``family``, also the vertices of the ``dominant`` parameters that

@@ -453,7 +453,7 @@ def cmd_design(args) -> int:
             seed=LD.DEFAULT_SEED if args.seed is None else args.seed,
             effort=LD.DEFAULT_RANGE_EFFORT if args.effort is None else args.effort, integral=integral,
             integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time,
-            decay_rate=args.decay_rate or 0.0)
+            decay_rate=LD.DEFAULT_RANGE_DECAY_RATE if args.decay_rate is None else args.decay_rate)
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -853,7 +853,7 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
                         "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection; lqr "
-                        "--delay-range: every map's spectral radius below exp(-rate T), default 0: stability only)")
+                        "--delay-range: every map's spectral radius below exp(-rate T), default 8)")
     d.add_argument("--dominant", type=int, default=None, metavar="K",
                    help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "
                         "move the one-wingbeat map most, measured (default 1; each more doubles the vertices and "
@@ -862,7 +862,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range); "
                         "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
                         "parameters (--dominant, default 2; --remainder-samples, default 12; --seed, default 3; "
-                        "effort default 30; design.lqr_delays; a few minutes)")
+                        "effort default 30, --decay-rate default 8; design.lqr_delays; several minutes)")
     d.add_argument("--remainder-samples", type=int, default=None, metavar="N",
                    help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
     d.add_argument("--remainder", choices=("points", "ball"), default=None,

@@ -694,7 +694,7 @@ def values() -> dict[str, float]:
         "hinfsyn_order": design("hinfsyn").certificate["controller_order"],
         "delays_effort": LD.DEFAULT_RANGE_EFFORT, "delays_seed": LD.DEFAULT_SEED,
         "delays_remainder": LD.DEFAULT_REMAINDER_SAMPLES, "delays_dominant": LD.DEFAULT_DOMINANT,
-        "delays_node_ms": LD.NODE_SPACING * 1e3,
+        "delays_node_ms": LD.NODE_SPACING * 1e3, "delays_decay_rate": LD.DEFAULT_RANGE_DECAY_RATE,
     }
     out.update({"orbit_u_mm_s": orbit["u"] * 1e3, "orbit_theta_deg": math.degrees(orbit["theta"]),
                 "orbit_q": orbit["q"], "orbit_w_mm_s": orbit["w"] * 1e3, "wingbeats": WINGBEATS})

@@ -81,3 +81,15 @@ def test_long_delay_on_the_fmu(fmu, over_delays, maps):
             for name, c in (("range", over_delays), ("single", single))}
     assert runs["range"].recovery.recovered, runs["range"].recovery.reason
     assert not runs["single"].recovery.recovered
+
+
+def test_a_decay_rate_asked_is_held_at_every_node(maps, over_delays):
+    """decay_rate: every node's spectral radius below exp(-rate T) (the file's law closed on
+    each map), where the design without it is slower than that at its worst node."""
+    T = maps[5.0].sample_time
+    rate = -math.log(over_delays.certificate["value"]) / T * 1.5          # faster than the plain design
+    fast = delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[8.5], integral=ATTITUDE, effort=30.0,
+                           decay_rate=rate)
+    for d in NODES_MS:
+        assert _radius(fast, maps[d]) < math.exp(-rate * T)
+    assert over_delays.certificate["value"] > math.exp(-rate * T)

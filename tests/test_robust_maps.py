@@ -239,7 +239,8 @@ def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
 
 
 @pytest.mark.parametrize("argv, option", [(["design", "robust", "--dominant", "2"], "--dominant"),
-                                          (["design", "lqr", "--delay-range", "0.005", "0.009"], "--delay-range"),
+                                          # (lqr takes --delay-range: one gain over the delays, design.lqr_delays)
+                                          (["design", "lmi", "--delay-range", "0.005", "0.009"], "--delay-range"),
                                           (["design", "robust", "--model", "averaged", "--no-input-limits"],
                                            "--no-input-limits")])
 def test_cli_maps_options_without_the_maps_design_are_refused(argv, option, capsys):

@@ -374,11 +374,137 @@ def wide_bound_report(species="drosophila") -> dict:
     return _wide(str(species))
 
 
-def disturbance_bound(species="drosophila", fraction: float | None = None) -> dict[str, float]:
+def _gain_ranges(sp: Species) -> dict[str, tuple[float, float]]:
+    return {n: (sp.uncertainty[n].low, sp.uncertainty[n].high) for n in ("wake_capture_gain", "wake_capture_time",
+                                                                         "pitch_axis") if n in sp.uncertainty}
+
+
+# The derivatives the split reports as relative changes (load row, coordinate): the stability
+# derivatives the robust design's groups scale and the control derivatives on the diagonal.
+NAMED_DERIVATIVES = (("X", "u"), ("Y", "v"), ("Z", "w"), ("L", "p"), ("M", "q"), ("N", "r"), ("M", "u"), ("L", "v"),
+                     ("X", "q"), ("Y", "p"), ("Z", "collective_amplitude"), ("L", "differential_amplitude"),
+                     ("M", "collective_offset"), ("N", "differential_aoa"), ("X", "fore_aft_aoa"))
+_LOAD_ROWS = ("X", "Y", "Z", "L", "M", "N")
+
+
+@lru_cache(maxsize=8)
+def _split(species_key: str) -> dict:
+    a = analysis(species_key)
+    sp = a.species
+    ranges = _gain_ranges(sp)
+    sets = [{}] + unsteady.gain_corners(ranges)
+    out = unsteady.unsteady_split(a.fmu, a.trim.inputs, sets)
+    weight = sp.mass * sp.gravity
+    ref = np.array([weight] * 3 + [weight * sp.wing_length] * 3)
+    coords = out["coordinates"]
+
+    def loads(v):
+        return dict(zip(unsteady.LOAD_NAMES, np.asarray(v, float).tolist()))
+    J0 = out["J0"]
+    relative = []
+    for s in out["per_gain_set"]:
+        relative.append({f"{r}_{c}": float(s["J"][_LOAD_ROWS.index(r), coords.index(c)]
+                                           / J0[_LOAD_ROWS.index(r), coords.index(c)]) for r, c in NAMED_DERIVATIVES})
+    largest = {k: max(abs(rel[k]) for rel in relative) for k in relative[0]}
+    return {"species": sp.name, "gain_ranges": {k: list(v) for k, v in ranges.items()},
+            "rates_rad_s": dict(unsteady.WIDE_RATES), "envelope_points": out["envelope_points"],
+            "derivative_points": out["derivative_points"], "gain_sets": out["gain_sets"],
+            "coordinates": coords, "load_rows": list(_LOAD_ROWS),
+            "quasi_steady_J": J0.tolist(),
+            "per_gain_set": [{"gains": s["gains"] or "nominal (FMU defaults)", "bias": loads(s["bias"]),
+                              "J": s["J"].tolist(), "additive": loads(s["additive"]), "remainder": loads(s["remainder"]),
+                              "total": loads(s["total"]), "additive_worst_point": dict(zip(unsteady.LOAD_NAMES,
+                                                                                          s["additive_worst_point"])),
+                              "relative_derivative_change": rel}
+                             for s, rel in zip(out["per_gain_set"], relative)],
+            "largest_relative_derivative_change": largest,
+            "additive_bound": loads(out["additive_bound"]), "remainder_bound": loads(out["remainder_bound"]),
+            "total_bound": loads(out["total_bound"]), "bias_largest": loads(out["bias_largest"]),
+            "additive_bound_over_reference": loads(out["additive_bound"] / ref),
+            "remainder_bound_over_reference": loads(out["remainder_bound"] / ref),
+            "total_bound_over_reference": loads(out["total_bound"] / ref),
+            "bias_largest_over_reference": loads(out["bias_largest"] / ref),
+            "units": "loads in N and N m; J in N (or N m) per m/s, rad/s or rad of virtual control"}
+
+
+def unsteady_split_report(species="drosophila") -> dict:
+    """The unsteady terms' effect split (``pyfmu.unsteady.unsteady_split``) over the wide
+    envelope and the nominal gains and the corners of their declared ranges: the trim bias, the
+    change of the stability and control derivatives at trim (the part proportional to the state:
+    parametric uncertainty, also as relative changes of the named derivatives), and the additive
+    remainder; "additive_bound" (bias + remainder) is the disturbance of ``--bound wide``."""
+    return _split(str(species))
+
+
+def derivative_changes(species="drosophila") -> list[dict]:
+    """Per gain set of the split (nominal, then the corners): {"gains", "J_x" (6 loads x 12 body
+    states: the columns of u, v, w, p, q, r), "J_v" (6 loads x 5 virtual controls)}, SI."""
+    from design.plant import Plant
+    rep = unsteady_split_report(species)
+    lin = Plant.from_dict(linearize_report(species))
+    out = []
+    for s in rep["per_gain_set"]:
+        J = np.asarray(s["J"])
+        Jx = np.zeros((6, len(lin.states)))
+        for k, name in enumerate(unsteady.SPLIT_STATES):
+            Jx[:, lin.states.index(name)] = J[:, k]
+        out.append({"gains": s["gains"], "J_x": Jx, "J_v": J[:, len(unsteady.SPLIT_STATES):]})
+    return out
+
+
+def perturbed_averaged_plants(species="drosophila") -> list:
+    """The stroke-averaged linear plant (``linearize_report``) with the unsteady terms' measured
+    derivative change added, per gain set of the split: A + Bw J_x, B + Bw J_v M^+ (M the mixer,
+    M^+ M = I, so that the virtual controls see Bw J_v).  Linear in J: the multiplicative part."""
+    import dataclasses as dc
+    from design.mixer import mixer_matrix
+    from design.plant import Plant
+    lin = Plant.from_dict(linearize_report(species))
+    pinv = np.linalg.pinv(mixer_matrix(list(lin.inputs)))
+    return [dc.replace(lin, A=lin.A + lin.Bw @ c["J_x"], B=lin.B + lin.Bw @ c["J_v"] @ pinv)
+            for c in derivative_changes(species)]
+
+
+@lru_cache(maxsize=8)
+def _unsteady_maps(species_key: str, sample_time: float | None, delay: float) -> tuple:
+    from design.plant import DiscretePlant
+    from design.verify import UNSTEADY_TERMS
+    a = analysis(species_key)
+    sp = a.species
+    out = []
+    for gains in [{}] + unsteady.gain_corners(_gain_ranges(sp)):
+        params = {**{k: True for k in UNSTEADY_TERMS}, **gains}
+        tr = sampled.sampled_trim(a.fmu, a.trim.inputs, sp.wing_length, parameters=params)
+        lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, sample_time, delay,
+                                          parameters=params)
+        out.append((gains or "nominal (FMU defaults)",
+                    DiscretePlant.from_dict(lm.to_dict(), origin=f"unsteady map of {sp.name} at {gains}")))
+    return tuple(out)
+
+
+def unsteady_maps(species="drosophila", sample_time: float | None = None, delay: float = 5e-3) -> list:
+    """[(gains, DiscretePlant)]: the FMU's one-wingbeat map with every unsteady term on, at the
+    gains' nominal values and at each corner of their declared ranges, each at its own trim on
+    the flapping orbit (``pyfmu.sampled``): the multiplicative part of the unsteady terms on the
+    sampled design model, measured (the trim shift is the bias, in the additive bound)."""
+    return list(_unsteady_maps(str(species), None if sample_time is None else float(sample_time), float(delay)))
+
+
+BOUNDS = ("narrow", "wide")
+
+
+def disturbance_bound(species="drosophila", fraction: float | None = None, bound: str = "narrow") -> dict[str, float]:
     """The disturbance bound [N, N m] for the robust designs: measured from the FMU's unsteady
-    terms (:func:`unsteady_report`), or, given a fraction, that fraction of the weight (forces)
-    and of weight x wing length (torques), an assumption."""
+    terms, or, given a fraction, that fraction of the weight (forces) and of weight x wing
+    length (torques), an assumption.  bound "narrow": the largest whole load difference over the
+    narrow envelope at the nominal gains (:func:`unsteady_report`); "wide": the additive part
+    (trim bias and remainder) over the wide envelope and the gains' corners
+    (:func:`unsteady_split_report`), the derivative change being parametric uncertainty."""
+    if bound not in BOUNDS:
+        raise ValueError(f"bound '{bound}': one of {', '.join(BOUNDS)}")
     if fraction is None:
+        if bound == "wide":
+            return dict(unsteady_split_report(species)["additive_bound"])
         return dict(unsteady_report(species)["bound"])
     from design.hinf import default_disturbance_bound
     sp = analysis(species).species

@@ -291,7 +291,7 @@ def cmd_fct(args) -> int:
 def cmd_unsteady(args) -> int:
     rep = analysis.unsteady_report(args.species)
     if getattr(args, "wide", False):
-        rep = {**rep, "wide": analysis.wide_bound_report(args.species)}
+        rep = {**rep, "wide": analysis.wide_bound_report(args.species), "split": analysis.unsteady_split_report(args.species)}
     if _dump(rep, args):
         return 0
     print(f"# {rep['species']}: unsteady terms minus quasi-steady, largest stroke-averaged difference over "
@@ -307,7 +307,18 @@ def cmd_unsteady(args) -> int:
               + "".join(f"{w['bound_over_reference'][n]:10.4f}" for n in names))
         print(f"#   wide: {w['envelope_points']} points (rates up to "
               + ", ".join(f"{k} {v:g}" for k, v in w["rates_rad_s"].items()) + f" rad/s) x {w['gain_sets']} gain sets "
-              "(the corners of " + ", ".join(w["gain_ranges"]) + "); the designs take the bound above, not this one")
+              "(the corners of " + ", ".join(w["gain_ranges"]) + ") and the nominal gains")
+        sp = rep["split"]
+        for key, label in (("bias_largest", "  of it: the trim bias (largest over the gain sets)"),
+                           ("remainder_bound", "  of it: remainder beyond bias + derivative change"),
+                           ("additive_bound", "  additive part (bias + remainder): design --bound wide")):
+            print(f"  {label:<52}" + "".join(f"{sp[key + '_over_reference'][n]:10.4f}" for n in names))
+        print(f"#   the rest is proportional to the state: the derivative change at trim (central differences at "
+              f"{sp['derivative_points']} points per gain set), parametric uncertainty; its largest relative change "
+              "over the gain sets:")
+        print("    " + ", ".join(f"{k} {v:+.0%}" for k, v in sp["largest_relative_derivative_change"].items()))
+        print("#   design --bound narrow (default) takes the bound of the first table; --bound wide the additive part, "
+              "with the closed loop checked on the plants with the derivative change")
     for setup, label in (("body", "the free body (hinges above the CG)"),
                          ("robotic_wing", "the paper's robotic wing (stroke plane turning about the wing root)")):
         print(f"# counter-torque slopes at trim against the quasi-steady model (ratio), {label}")
@@ -410,6 +421,9 @@ def cmd_design(args) -> int:
                      "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
+    if args.bound == "wide" and (args.method not in ("hinf", "hinfsyn", "peak") or args.disturbance_fraction):
+        raise ValueError("--bound wide: for hinf, hinfsyn and peak with the measured bound (not with "
+                         "--disturbance-fraction)")
     if given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled)")
     if on_maps:
@@ -437,7 +451,7 @@ def cmd_design(args) -> int:
     elif args.method == "hinfsyn":
         from design.hinfsyn import DEFAULT_EFFORT as HINFSYN_EFFORT, hinfsyn
         ctrl = hinfsyn(plant, ts, delay=args.delay,
-                       disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction),
+                       disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction, args.bound),
                        effort=HINFSYN_EFFORT if args.effort is None else args.effort)
     elif args.method == "robust":
         from design.robust import robust_pole_placement
@@ -446,16 +460,31 @@ def cmd_design(args) -> int:
     elif args.method == "peak":
         from design.peak import peak_bound
         ctrl = peak_bound(plant, ts, delay=args.delay,
-                          disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction))
+                          disturbance_bound=analysis.disturbance_bound(args.species, args.disturbance_fraction, args.bound))
     elif args.method == "lmi":
         from design.lmi import lmi_pole_placement
         ctrl = lmi_pole_placement(plant, ts, delay=args.delay, decay_rate=decay_rate,
                                   damping_ratio=args.damping_ratio)
     else:
-        bound = analysis.disturbance_bound(args.species, args.disturbance_fraction)
+        bound = analysis.disturbance_bound(args.species, args.disturbance_fraction, args.bound)
         ctrl = hinf(plant, ts, delay=args.delay, disturbance_bound=bound,
                     effort=HINF_EFFORT if args.effort is None else args.effort)
     ctrl.species = args.species
+    if args.method in ("hinf", "hinfsyn", "peak"):
+        ctrl.certificate["bound"] = "fraction" if args.disturbance_fraction else args.bound
+        if args.bound == "wide" and ts is not None:
+            # the multiplicative part, checked: the closed loop on the plants with the unsteady
+            # terms' measured derivative change (FMU maps on the sampled model)
+            from design.unsteady_check import unsteady_stability
+            if model == "sampled":
+                pairs = analysis.unsteady_maps(args.species, ts, args.delay)
+                what = "the FMU's one-wingbeat maps with the unsteady terms on"
+            else:
+                pairs = list(zip([c["gains"] for c in analysis.derivative_changes(args.species)],
+                                 analysis.perturbed_averaged_plants(args.species)))
+                what = "the averaged plant with the unsteady terms' measured derivative change"
+            ctrl.certificate["unsteady_multiplicative"] = unsteady_stability(
+                ctrl, [p for _, p in pairs], [g for g, _ in pairs], what)
     if model == "averaged":
         # its trim is the averaged equilibrium: it flies against the orbit at that trim (phase 0)
         from design.verify import with_orbit_reference
@@ -473,6 +502,13 @@ def cmd_design(args) -> int:
     if out.get("virtual_limits"):
         print("# virtual commands held within +-" + ", ".join(
             f"{v} {math.degrees(lim):.0f} deg" for v, lim in zip(out["virtual_inputs"], out["virtual_limits"])))
+    if cert.get("bound") in ("narrow", "wide"):
+        print(f"# disturbance bound: {cert['bound']} (`hoverfmu unsteady --wide`)")
+    um = cert.get("unsteady_multiplicative")
+    if um:
+        print(f"# the unsteady terms' derivative change: closed loop on {um['plants']} plants ({um['what']}; the "
+              f"nominal gains and the corners of their ranges): spectral radius up to {um['max_spectral_radius']:.4f}"
+              f" ({'stable on all' if um['stable'] else 'UNSTABLE on some'}; checked there, not proved between them)")
     if args.method in ("robust", "peak"):
         print("\n".join(_robust_lines(cert) if args.method == "robust" else _peak_lines(cert)))
         if args.out:
@@ -764,7 +800,8 @@ def make_parser() -> argparse.ArgumentParser:
         if name == "unsteady":
             a.add_argument("--wide", action="store_true",
                            help="also the bound over the envelope the verification scenarios reach (rates up to "
-                                "p 110, q 65, r 40 rad/s) and over the corners of the unsteady gains' declared ranges")
+                                "p 110, q 65, r 40 rad/s) and over the corners of the unsteady gains' declared ranges, split into the "
+                                "trim bias, the derivative change (parametric) and the additive remainder")
         a.set_defaults(func=func)
 
     q = sub.add_parser("sampled", help="the hover sampled once per wingbeat: trim on the flapping orbit and the "
@@ -833,6 +870,12 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--disturbance-fraction", type=positive_float, default=None,
                    help="robust designs: instead of the disturbance bound measured from the FMU's unsteady terms "
                         "(`hoverfmu unsteady`), assume this fraction of the weight (and of weight x wing length)")
+    d.add_argument("--bound", choices=("narrow", "wide"), default="narrow",
+                   help="hinf, hinfsyn, peak: the disturbance bound measured from the unsteady terms: narrow "
+                        "(default; the whole load difference over the narrow envelope at the nominal gains) or "
+                        "wide (the additive part, trim bias and remainder, over the envelope the verification "
+                        "reaches and the gains' declared ranges; the derivative change is then checked as "
+                        "parametric uncertainty on the measured plants; `hoverfmu unsteady --wide`)")
     d.add_argument("--model", choices=("averaged", "sampled"), default=None,
                    help="design model: the stroke-averaged linear model, or the flapping hover sampled once per "
                         "wingbeat (trim on the flapping orbit, one-wingbeat map; `hoverfmu sampled`), for lqr, hinf, "

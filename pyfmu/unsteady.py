@@ -103,6 +103,122 @@ def wide_disturbance_bound(fmu: str | Path, trim_inputs: Mapping[str, float],
             "worst": worst, "envelope_points": len(points), "gain_sets": 1 + len(gain_corners(gain_ranges))}
 
 
+# The split of the unsteady terms' effect into a part proportional to the state (a change of the
+# stability and control derivatives: multiplicative, parametric uncertainty of the plant) and an
+# additive remainder (the trim bias and what the derivative change leaves over the envelope).
+# The derivative change is measured at trim by central differences at a tenth of the envelope's
+# steps (small enough for the slope at trim, large against the stroke average's round-off).
+SPLIT_STATES = ("u", "v", "w", "p", "q", "r")
+SPLIT_STATE_STEP = {"u": 0.02, "v": 0.02, "w": 0.02, "p": 2.5, "q": 2.5, "r": 2.5}     # [m/s, rad/s]
+SPLIT_CONTROL_FRACTION = 0.1      # of each virtual control's range (design.lqr.CONTROL_RANGE)
+
+
+def split_coordinates(trim_inputs: Mapping[str, float], points) -> np.ndarray:
+    """Per point (label, body states, commands), its deviation from trim in the coordinates of
+    the split: the body velocities and rates (SPLIT_STATES) and the virtual controls
+    (``design.mixer.VIRTUAL``, recovered from the commands by the mixer's pseudo-inverse)."""
+    from design.mixer import mixer_matrix
+    inputs = list(trim_inputs)
+    pinv = np.linalg.pinv(mixer_matrix(inputs))
+    base = np.array([float(trim_inputs[n]) for n in inputs])
+    rows = []
+    for _, body, cmd in points:
+        dv = pinv @ (np.array([float(cmd[n]) for n in inputs]) - base)
+        rows.append(np.concatenate([[float(body.get(s, 0.0)) for s in SPLIT_STATES], dv]))
+    return np.array(rows)
+
+
+def derivative_points(trim_inputs: Mapping[str, float]) -> list[tuple[str, dict, dict]]:
+    """The central-difference points of the split: each of SPLIT_STATES and each virtual control
+    to either side of trim by its step (plus first, then minus)."""
+    from design.lqr import CONTROL_RANGE
+    from design.mixer import VIRTUAL, mixer_matrix
+    base = {k: float(v) for k, v in trim_inputs.items()}
+    inputs = list(base)
+    M = mixer_matrix(inputs)
+    points = []
+    for name in SPLIT_STATES:
+        for sign in (1, -1):
+            points.append((f"d{name} {sign:+d}", {name: sign * SPLIT_STATE_STEP[name]}, dict(base)))
+    for j, control in enumerate(VIRTUAL):
+        for sign in (1, -1):
+            step = sign * SPLIT_CONTROL_FRACTION * CONTROL_RANGE[control]
+            points.append((f"d{control} {sign:+d}", {}, {n: base[n] + M[i, j] * step for i, n in enumerate(inputs)}))
+    return points
+
+
+def split_differences(differences: np.ndarray, coordinates: np.ndarray, derivative_differences: np.ndarray,
+                      derivative_coordinates: np.ndarray) -> dict:
+    """The split of load differences (augmented minus quasi-steady, rows of points, columns of
+    LOAD_NAMES; the first row at trim) into the trim bias, the part proportional to the deviation
+    from trim and the additive remainder:
+
+        d(x) = bias + J x + remainder(x),    bias = d(0),   J the slope of d at trim,
+
+    J by central differences from ``derivative_differences`` at ``derivative_coordinates``
+    (pairs of rows, plus then minus, one coordinate moved per pair).  Returns {"bias" (loads),
+    "J" (loads x coordinates), "proportional", "remainder", "additive" = bias + remainder
+    (per point)}.  A difference that is affine in x leaves a zero remainder."""
+    d = np.asarray(differences, float)
+    x = np.asarray(coordinates, float)
+    dd = np.asarray(derivative_differences, float)
+    dx = np.asarray(derivative_coordinates, float)
+    if dd.shape[0] != 2 * x.shape[1] or dx.shape != (dd.shape[0], x.shape[1]):
+        raise ValueError(f"split: {dd.shape[0]} derivative points for {x.shape[1]} coordinates (need plus and minus each)")
+    if np.any(x[0]):
+        raise ValueError("split: the first point must be the trim")
+    J = np.zeros((d.shape[1], x.shape[1]))
+    for k in range(x.shape[1]):
+        plus, minus = dd[2 * k], dd[2 * k + 1]
+        h = dx[2 * k, k] - dx[2 * k + 1, k]
+        if not h > 0 or np.any(np.delete(dx[2 * k], k)) or np.any(np.delete(dx[2 * k + 1], k)):
+            raise ValueError(f"split: derivative pair {k} does not move coordinate {k} alone, plus then minus")
+        J[:, k] = (plus - minus) / h
+    bias = d[0].copy()
+    proportional = x @ J.T
+    remainder = d - bias - proportional
+    return {"bias": bias, "J": J, "proportional": proportional, "remainder": remainder, "additive": bias + remainder}
+
+
+def unsteady_split(fmu: str | Path, trim_inputs: Mapping[str, float], gain_sets: list[dict]) -> dict:
+    """The unsteady terms' effect split (``split_differences``) over ``wide_envelope``, measured
+    on the FMU's stroke-averaged loads with all terms on at each of ``gain_sets`` ({FMU parameter:
+    value}; {} the FMU's defaults) against the quasi-steady model.  Returns, per gain set, the
+    bias, the derivative change J (loads x (SPLIT_STATES + VIRTUAL)), the quasi-steady J0 and the
+    largest |additive|, |remainder| and |difference| over the envelope; and over all gain sets
+    their maxima: "additive_bound" (the disturbance the designs take with the derivative change
+    as parametric uncertainty), "remainder_bound" (without the bias), "total_bound" (the whole
+    difference as one additive bound, ``wide_disturbance_bound``), "bias_largest" [N, N m]."""
+    points = wide_envelope(trim_inputs)
+    dpoints = derivative_points(trim_inputs)
+    x, dx = split_coordinates(trim_inputs, points), split_coordinates(trim_inputs, dpoints)
+    everything = points + dpoints
+    with AveragedModel(fmu) as model:
+        qs = np.array([model.aero_loads(body, cmd) for _, body, cmd in everything])
+    J0 = split_differences(qs[:len(points)], x, qs[len(points):], dx)["J"]
+    per_set = []
+    for gains in gain_sets:
+        with AveragedModel(fmu, {**{t: True for t in TERMS}, **gains}) as model:
+            aug = np.array([model.aero_loads(body, cmd) for _, body, cmd in everything])
+        d = aug - qs
+        sp = split_differences(d[:len(points)], x, d[len(points):], dx)
+        per_set.append({"gains": dict(gains), "bias": sp["bias"], "J": sp["J"],
+                        "additive": np.abs(sp["additive"]).max(axis=0), "remainder": np.abs(sp["remainder"]).max(axis=0),
+                        "total": np.abs(d[:len(points)]).max(axis=0),
+                        "additive_worst_point": [points[int(i)][0] for i in np.abs(sp["additive"]).argmax(axis=0)]})
+    top = {key: np.max([s[key] for s in per_set], axis=0) for key in ("additive", "remainder", "total")}
+    bias = np.max([np.abs(s["bias"]) for s in per_set], axis=0)
+    return {"per_gain_set": per_set, "J0": J0, "coordinates": list(SPLIT_STATES) + _virtual_names(),
+            "additive_bound": top["additive"], "remainder_bound": top["remainder"], "total_bound": top["total"],
+            "bias_largest": bias, "envelope_points": len(points), "derivative_points": len(dpoints),
+            "gain_sets": len(gain_sets)}
+
+
+def _virtual_names() -> list[str]:
+    from design.mixer import VIRTUAL
+    return list(VIRTUAL)
+
+
 def envelope_loads(fmu: str | Path, trim_inputs: Mapping[str, float], terms=(),
                    parameters: Mapping[str, float] | None = None) -> np.ndarray:
     """The stroke-averaged aerodynamic loads (``AveragedModel.aero_loads``) at every envelope

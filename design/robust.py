@@ -50,6 +50,13 @@ rate with the common Lyapunov function at the constraint points and their convex
 LMIs, checked on the numbers); on the rest of the box it is checked at the sample points, not
 proved.
 
+Measured plant changes (``changes``: e.g. the unsteady terms' derivative change at the nominal
+gains and at each corner of their declared ranges, measured on the FMU) extend the polytope: the
+models A + sum delta_i A_i + sum_c lambda_c dA_c with delta in the box and lambda in the simplex
+(lambda_c >= 0, sum <= 1), whose constraint points are the box's points and each of them shifted
+by each change.  The changes are the measured vertices; gain values between the corners are
+covered only as far as their change lies in the hull (not proved: sampled, ``design.unsteady_check``).
+
 The margin t of the LMIs (X >= t I, X <= 1e3 I, each LMI >= t I) is maximized at the given
 decay rate; ``robust_decay_rate`` finds the largest rate by bisection.  A result counts only
 with solver status optimal and the certificate checked on the numbers: the LMI eigenvalues and
@@ -101,6 +108,7 @@ class _Setup:
     nominal: ScaledModel
     blocks: list[Block]
     relevant: list[list[int]]                          # per block: the groups acting on it
+    n_box: int = 0                                     # directions 0..n_box-1: the box; the rest: measured changes
     cache: dict = dataclasses.field(default_factory=dict)
 
     def model(self, delta) -> ScaledModel:
@@ -141,11 +149,18 @@ def uncertainty_directions(plant: Plant, groups=None, control: bool = True):
     return out
 
 
-def _setup(plant, sample_time, delay, uncertainty, groups, control, tolerance, ranges) -> _Setup:
+def _setup(plant, sample_time, delay, uncertainty, groups, control, tolerance, ranges, changes=()) -> _Setup:
     if not 0.0 < uncertainty < 1.0:
         raise DesignError(f"robust: uncertainty = {uncertainty} must be in (0, 1) (a fraction, 0.2 for +-20%)")
     x_scale, v_scale = bryson_weights(plant.states, VIRTUAL, tolerance, ranges)
     dirs = uncertainty_directions(plant, groups, control)
+    n_box = len(dirs)
+    for label, dA, dB in changes:
+        dA, dB = np.asarray(dA, float), np.asarray(dB, float)
+        if dA.shape != plant.A.shape or dB.shape != plant.B.shape or not (np.all(np.isfinite(dA))
+                                                                           and np.all(np.isfinite(dB))):
+            raise DesignError(f"robust: the plant change '{label}' must be finite, of the shapes of A and B")
+        dirs.append((f"change {label}", dA, dB))
     nominal = scaled_model(plant, sample_time, delay, x_scale, v_scale)
     blocks = decoupled_blocks(nominal.F, nominal.G)
     Sx, Sx_inv, Sv = np.diag(x_scale), np.diag(1 / x_scale), np.diag(v_scale)
@@ -162,12 +177,15 @@ def _setup(plant, sample_time, delay, uncertainty, groups, control, tolerance, r
         relevant.append(rel)
     return _Setup(plant=plant, sample_time=sample_time, delay=delay, x_scale=x_scale, v_scale=v_scale,
                   names=[d[0] for d in dirs], directions=[(d[1], d[2]) for d in dirs], uncertainty=uncertainty,
-                  nominal=nominal, blocks=blocks, relevant=relevant)
+                  nominal=nominal, blocks=blocks, relevant=relevant, n_box=n_box)
 
 
 def _points(setup: _Setup, b: int) -> list[np.ndarray]:
-    """Vertices, centre and face centres of the block's box (its groups; the others at 0)."""
-    k, u, rel = len(setup.directions), setup.uncertainty, setup.relevant[b]
+    """Vertices, centre and face centres of the block's box (its groups; the others at 0), and
+    with measured plant changes each of those shifted by each change (its coordinate 1)."""
+    k, u = len(setup.directions), setup.uncertainty
+    rel = [i for i in setup.relevant[b] if i < setup.n_box]
+    changes = [i for i in setup.relevant[b] if i >= setup.n_box]
     pts = []
     for signs in itertools.product((-u, u), repeat=len(rel)):
         d = np.zeros(k)
@@ -179,7 +197,13 @@ def _points(setup: _Setup, b: int) -> list[np.ndarray]:
             d = np.zeros(k)
             d[i] = s
             pts.append(d)
-    return pts
+    shifted = []
+    for c in changes:
+        for d in pts:
+            e = d.copy()
+            e[c] = 1.0
+            shifted.append(e)
+    return pts + shifted
 
 
 class _BlockProblem:
@@ -278,7 +302,7 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
                           decay_rate: float = DEFAULT_DECAY_RATE, uncertainty: float = DEFAULT_UNCERTAINTY,
                           groups=None, control_uncertainty: bool = True, input_limits: bool = False,
                           perturbations=DEFAULT_PERTURBATIONS, tolerance=None, ranges=None, samples: int = 2000,
-                          seed: int = 0, solver: str | None = None) -> StateFeedback:
+                          seed: int = 0, solver: str | None = None, changes=()) -> StateFeedback:
     """State feedback with one Lyapunov function for every model in the uncertainty box (see the
     module docstring), the margin maximized at the decay rate.
 
@@ -290,15 +314,22 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
     input_limits         also keep every virtual control within its range on the invariant
                          ellipsoid, which contains the perturbations (SI state deviations)
     samples, seed        the random check of the box (uniform, numpy default_rng(seed))
+    changes              [(label, dA, dB)]: measured changes of the plant (e.g. the unsteady terms'
+                         derivative change at each corner of their gains' ranges,
+                         ``pyfmu.analysis.perturbed_averaged_plants``); the polytope is then the
+                         box and the box shifted by each change, with their convex hull (the
+                         sample draws the changes' weights uniformly from the simplex)
     """
     if not decay_rate >= 0:
         raise DesignError(f"robust: decay_rate = {decay_rate} /s must be >= 0")
-    setup = _setup(plant, sample_time, delay, uncertainty, groups, control_uncertainty, tolerance, ranges)
+    setup = _setup(plant, sample_time, delay, uncertainty, groups, control_uncertainty, tolerance, ranges, changes)
     rho = math.exp(-decay_rate * sample_time)
     N, u = setup.nominal.N, uncertainty
     k = len(setup.directions)
     rng = np.random.default_rng(seed)
     sample = rng.uniform(-u, u, size=(samples, k))
+    if k > setup.n_box:     # the changes' weights: uniform on the simplex {0, change_1, ...}
+        sample[:, setup.n_box:] = rng.dirichlet(np.ones(k - setup.n_box + 1), size=samples)[:, 1:]
     points = [_points(setup, b) for b in range(len(setup.blocks))]
     contain = [_contained(setup, b, perturbations) if input_limits else [] for b in range(len(setup.blocks))]
     rounds, added = 0, 0
@@ -397,7 +428,7 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
         raise DesignError("robust: certificate fails (" + "; ".join(failures) + ")")
     group_entries = {}
     scaled = np.abs(np.diag(1 / setup.x_scale) @ plant.A @ np.diag(setup.x_scale))
-    for name, (dA, dB) in zip(setup.names, setup.directions):
+    for name, (dA, dB) in zip(setup.names[:setup.n_box], setup.directions[:setup.n_box]):
         if name == CONTROL_GROUP:
             group_entries[name] = "all of B"
         else:   # the entries it scales, without those that are zero up to the linearization's noise
@@ -407,6 +438,7 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
     return to_state_feedback(setup.nominal, K_s, plant, "robust", sample_time, delay, limit_commands=True, certificate={
         "closed_loop": "spectral radius", "value": nominal_radius, "required_radius": rho, "decay_rate": decay_rate,
         "uncertainty": uncertainty, "groups": group_entries,
+        "plant_changes": [n[len("change "):] for n in setup.names[setup.n_box:]],
         "blocks": [{"states": [plant.states[i] for i in blk.states if i < setup.nominal.n],
                     "inputs": [VIRTUAL[i] for i in blk.inputs], "groups": [setup.names[g] for g in setup.relevant[b]],
                     "constraint_points": len(points[b]), "margin": margins[b]} for b, blk in enumerate(blocks)],
@@ -414,7 +446,8 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
         "lmi_min_eigenvalue": lmi_min, "margin": min(margins), "solver": "/".join(sorted(used)),
         "constraint_points_max_spectral_radius": vertex_radius,
         "constraint_points_max_contraction": vertex_contraction,
-        "sample": {"points": samples, "seed": seed, "distribution": "uniform in the box",
+        "sample": {"points": samples, "seed": seed, "distribution": "uniform in the box" + (
+                       ", the changes' weights uniform on their simplex" if k > setup.n_box else ""),
                    "max_spectral_radius": sample_radius, "max_contraction": checked[worst][0],
                    "worst_delta": dict(zip(setup.names, sample[worst].tolist()))},
         "guarantee": "decay rate with a common Lyapunov function at the constraint points and their convex hull "
@@ -430,6 +463,8 @@ def _diagnose(setup: _Setup, b: int, prob: _BlockProblem, rho: float, decay_rate
               contain) -> None:
     """Raise the DesignError that names what makes block b infeasible."""
     u, label = setup.uncertainty, setup.block_label(b)
+    if setup.n_box < len(setup.names):
+        label += f"; with the {len(setup.names) - setup.n_box} measured plant changes"
     if prob.solve(rho, which=("pole",), only_centre=True) is None:
         raise DesignError(f"robust: the decay rate {decay_rate:g}/s (all eigenvalues inside |z| < {rho:.4f}) cannot "
                           f"be reached by state feedback even on the nominal model ({label})")

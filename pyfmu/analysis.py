@@ -490,7 +490,7 @@ def unsteady_maps(species="drosophila", sample_time: float | None = None, delay:
     return list(_unsteady_maps(str(species), None if sample_time is None else float(sample_time), float(delay)))
 
 
-BOUNDS = ("narrow", "wide")
+BOUNDS = ("narrow", "wide", "wide-total")
 
 
 def disturbance_bound(species="drosophila", fraction: float | None = None, bound: str = "narrow") -> dict[str, float]:
@@ -499,12 +499,16 @@ def disturbance_bound(species="drosophila", fraction: float | None = None, bound
     length (torques), an assumption.  bound "narrow": the largest whole load difference over the
     narrow envelope at the nominal gains (:func:`unsteady_report`); "wide": the additive part
     (trim bias and remainder) over the wide envelope and the gains' corners
-    (:func:`unsteady_split_report`), the derivative change being parametric uncertainty."""
+    (:func:`unsteady_split_report`), the derivative change being parametric uncertainty;
+    "wide-total": the whole load difference over the wide envelope and the gains' corners as one
+    additive bound (for a design that cannot take the derivative change as uncertainty)."""
     if bound not in BOUNDS:
         raise ValueError(f"bound '{bound}': one of {', '.join(BOUNDS)}")
     if fraction is None:
         if bound == "wide":
             return dict(unsteady_split_report(species)["additive_bound"])
+        if bound == "wide-total":
+            return dict(unsteady_split_report(species)["total_bound"])
         return dict(unsteady_report(species)["bound"])
     from design.hinf import default_disturbance_bound
     sp = analysis(species).species

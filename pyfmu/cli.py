@@ -421,9 +421,11 @@ def cmd_design(args) -> int:
                      "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
-    if args.bound == "wide" and (args.method not in ("hinf", "hinfsyn", "peak") or args.disturbance_fraction):
-        raise ValueError("--bound wide: for hinf, hinfsyn and peak with the measured bound (not with "
-                         "--disturbance-fraction)")
+    if args.bound != "narrow" and (args.method not in ("hinf", "hinfsyn", "peak", "robust") or args.disturbance_fraction
+                                 or on_maps or (args.method == "robust" and args.bound != "wide")):
+        raise ValueError(f"--bound {args.bound}: for hinf, hinfsyn and peak with the measured bound (not with "
+                         "--disturbance-fraction), and for robust on the averaged box (the unsteady terms' derivative "
+                         "change as vertices; the maps' family has the terms and their gains already)")
     if given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled)")
     if on_maps:
@@ -455,8 +457,12 @@ def cmd_design(args) -> int:
                        effort=HINFSYN_EFFORT if args.effort is None else args.effort)
     elif args.method == "robust":
         from design.robust import robust_pole_placement
+        changes = ()
+        if args.bound == "wide":       # the unsteady terms' measured derivative change as vertices
+            changes = [(str(c["gains"]), q.A - plant.A, q.B - plant.B) for c, q in
+                       zip(analysis.derivative_changes(args.species), analysis.perturbed_averaged_plants(args.species))]
         ctrl = robust_pole_placement(plant, ts, delay=args.delay, decay_rate=decay_rate,
-                                     uncertainty=args.uncertainty, input_limits=args.input_limits)
+                                     uncertainty=args.uncertainty, input_limits=args.input_limits, changes=changes)
     elif args.method == "peak":
         from design.peak import peak_bound
         ctrl = peak_bound(plant, ts, delay=args.delay,
@@ -472,7 +478,7 @@ def cmd_design(args) -> int:
     ctrl.species = args.species
     if args.method in ("hinf", "hinfsyn", "peak"):
         ctrl.certificate["bound"] = "fraction" if args.disturbance_fraction else args.bound
-        if args.bound == "wide" and ts is not None:
+        if args.bound != "narrow" and ts is not None:
             # the multiplicative part, checked: the closed loop on the plants with the unsteady
             # terms' measured derivative change (FMU maps on the sampled model)
             from design.unsteady_check import unsteady_stability
@@ -502,7 +508,7 @@ def cmd_design(args) -> int:
     if out.get("virtual_limits"):
         print("# virtual commands held within +-" + ", ".join(
             f"{v} {math.degrees(lim):.0f} deg" for v, lim in zip(out["virtual_inputs"], out["virtual_limits"])))
-    if cert.get("bound") in ("narrow", "wide"):
+    if cert.get("bound") in ("narrow", "wide", "wide-total"):
         print(f"# disturbance bound: {cert['bound']} (`hoverfmu unsteady --wide`)")
     um = cert.get("unsteady_multiplicative")
     if um:
@@ -870,12 +876,13 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--disturbance-fraction", type=positive_float, default=None,
                    help="robust designs: instead of the disturbance bound measured from the FMU's unsteady terms "
                         "(`hoverfmu unsteady`), assume this fraction of the weight (and of weight x wing length)")
-    d.add_argument("--bound", choices=("narrow", "wide"), default="narrow",
+    d.add_argument("--bound", choices=("narrow", "wide", "wide-total"), default="narrow",
                    help="hinf, hinfsyn, peak: the disturbance bound measured from the unsteady terms: narrow "
                         "(default; the whole load difference over the narrow envelope at the nominal gains) or "
                         "wide (the additive part, trim bias and remainder, over the envelope the verification "
                         "reaches and the gains' declared ranges; the derivative change is then checked as "
-                        "parametric uncertainty on the measured plants; `hoverfmu unsteady --wide`)")
+                        "parametric uncertainty on the measured plants; `hoverfmu unsteady --wide`), or wide-total "
+                        "(the whole difference over the wide envelope and the gains' ranges, additive)")
     d.add_argument("--model", choices=("averaged", "sampled"), default=None,
                    help="design model: the stroke-averaged linear model, or the flapping hover sampled once per "
                         "wingbeat (trim on the flapping orbit, one-wingbeat map; `hoverfmu sampled`), for lqr, hinf, "

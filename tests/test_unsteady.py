@@ -253,3 +253,80 @@ def test_wide_envelope_reaches_the_verification_rates_and_bounds_the_narrow_one(
     all_terms = rep["terms"][" + ".join(TERMS)]["bound"]
     for k, v in all_terms.items():
         assert w["bound"][k] >= v * (1 - 1e-9), k
+
+
+def test_split_of_affine_and_quadratic_differences():
+    """The split by hand: a load difference affine in the deviation from trim (bias + J x) leaves
+    no remainder and gives back J and the bias; adding c x_k^2 leaves exactly c x_k^2 as the
+    remainder (a central difference of a quadratic has no error at trim: the slope stays J)."""
+    from pyfmu.unsteady import split_differences
+    rng = np.random.default_rng(3)
+    n_loads, n_coords, h = 6, 11, 0.1
+    J, bias = rng.normal(size=(n_loads, n_coords)), rng.normal(size=n_loads)
+    x = np.vstack([np.zeros(n_coords), rng.normal(size=(20, n_coords))])
+    dx = np.zeros((2 * n_coords, n_coords))
+    for k in range(n_coords):
+        dx[2 * k, k], dx[2 * k + 1, k] = h, -h
+    sp = split_differences(bias + x @ J.T, x, bias + dx @ J.T, dx)
+    assert np.allclose(sp["J"], J, atol=1e-12) and np.allclose(sp["bias"], bias, atol=1e-15)
+    assert np.max(np.abs(sp["remainder"])) < 1e-12
+    assert np.allclose(sp["additive"], bias, atol=1e-12)
+    c = rng.normal(size=n_loads)
+    quad = lambda z: bias + z @ J.T + np.outer(z[:, 4] ** 2, c)
+    sp = split_differences(quad(x), x, quad(dx), dx)
+    assert np.allclose(sp["J"], J, atol=1e-12)
+    assert np.allclose(sp["remainder"], np.outer(x[:, 4] ** 2, c), atol=1e-12)
+    with pytest.raises(ValueError, match="trim"):
+        split_differences(quad(x[1:]), x[1:], quad(dx), dx)
+
+
+def test_split_on_the_fmu_corners_contain_interior_gains():
+    """Measured on the FMU over the wide envelope: the split's coordinates give back the virtual
+    control steps of the envelope (the mixer's pseudo-inverse); without the wake proxy (gain 0)
+    the trim bias vanishes (the added-mass force averages to zero over a period and the
+    rotational circulation of a rotation symmetric about the reversal cancels), so the bias is
+    the wake proxy's; and the additive bound and the whole difference at the corners of the
+    gains' ranges contain those at gain values drawn inside them."""
+    from design.lqr import CONTROL_RANGE
+    from design.mixer import VIRTUAL
+    from pyfmu import analysis
+    from pyfmu.unsteady import SPLIT_STATES, split_coordinates, unsteady_split, wide_envelope
+    a = analysis.analysis("drosophila")
+    points = wide_envelope(a.trim.inputs)
+    x = split_coordinates(a.trim.inputs, points)
+    for (label, _, _), row in zip(points, x):
+        for j, control in enumerate(VIRTUAL):
+            if label.startswith(control + " "):
+                assert abs(abs(row[len(SPLIT_STATES) + j]) - CONTROL_RANGE[control]) < 1e-12
+    rep = analysis.unsteady_split_report("drosophila")
+    assert rep["gain_sets"] == 9 and rep["envelope_points"] == len(points)
+    weight = a.species.mass * a.species.gravity
+    for s in rep["per_gain_set"]:
+        if isinstance(s["gains"], dict) and s["gains"]["wake_capture_gain"] == 0.0:
+            # zero to the stroke average's quadrature error (the wake proxy's bias is 1e4 times more)
+            assert max(abs(v) / (weight if "force" in k else weight * a.species.wing_length)
+                       for k, v in s["bias"].items()) < 1e-4
+    assert rep["bias_largest"]["dist_force_z"] > 0.1 * weight
+    sp = a.species
+    rng = np.random.default_rng(11)
+    inside = [{n: float(rng.uniform(sp.uncertainty[n].low, sp.uncertainty[n].high))
+               for n in ("wake_capture_gain", "wake_capture_time", "pitch_axis")} for _ in range(2)]
+    interior = unsteady_split(a.fmu, a.trim.inputs, inside)
+    for k, name in enumerate(rep["additive_bound"]):
+        assert interior["additive_bound"][k] <= rep["additive_bound"][name] * (1 + 1e-9), name
+        assert interior["total_bound"][k] <= rep["total_bound"][name] * (1 + 1e-9), name
+
+
+def test_wide_bound_takes_the_additive_part():
+    """design --bound wide takes the additive part of the split; over the same points and gains
+    the whole difference bounds it from above up to what the derivative change cancels, and
+    the wide-total bound is the wide report's (the same maximum, two paths)."""
+    from pyfmu import analysis
+    wide, total = analysis.disturbance_bound("drosophila", bound="wide"), analysis.disturbance_bound("drosophila", bound="wide-total")
+    rep = analysis.unsteady_split_report("drosophila")
+    assert wide == rep["additive_bound"]
+    w = analysis.wide_bound_report("drosophila")
+    for k in total:
+        assert total[k] == pytest.approx(w["bound"][k], rel=1e-9), k
+    with pytest.raises(ValueError, match="bound 'tight'"):
+        analysis.disturbance_bound("drosophila", bound="tight")

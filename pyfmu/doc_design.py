@@ -39,11 +39,12 @@ def fly():
     return a.fmu, a.species
 
 
-@lru_cache(maxsize=2)
-def bound(fraction: float | None = None) -> dict:
-    """The measured disturbance bound (fraction None) or fraction x weight (x wing length) [N, N m]."""
+@lru_cache(maxsize=4)
+def bound(fraction: float | None = None, kind: str = "narrow") -> dict:
+    """The measured disturbance bound (fraction None; kind narrow, wide or wide-total,
+    ``pyfmu.analysis.disturbance_bound``) or fraction x weight (x wing length) [N, N m]."""
     from . import analysis
-    return analysis.disturbance_bound(SPECIES, fraction)
+    return analysis.disturbance_bound(SPECIES, fraction, kind)
 
 
 @lru_cache(maxsize=1)
@@ -93,6 +94,12 @@ def _makers():
         "lqr_averaged": (lambda: lqr(A, T, delay=DELAY), True),
         "lmi_averaged": (lambda: lmi_pole_placement(A, T, delay=DELAY, decay_rate=20.0), True),
         "peak_averaged": (lambda: peak_bound(A, T, delay=DELAY, disturbance_bound=bound()), True),
+        # against the wide bound (docs/design.md, "The wide bound, split")
+        "hinf_wide": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound(None, "wide")), False),
+        "hinfsyn_wide": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound(None, "wide")), False),
+        "peak_wide": (lambda: peak_bound(S, T, delay=DELAY, disturbance_bound=bound(None, "wide")), False),
+        "hinf_wide_total": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound(None, "wide-total")), False),
+        "hinfsyn_wide_total": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound(None, "wide-total")), False),
         **{f"lqr_integral_{ti:g}": (lambda ti=ti: lqr(S, T, delay=DELAY, integral=POSITION, integral_time=ti), False)
            for ti in INTEGRAL_TIMES},
     }
@@ -285,6 +292,58 @@ def unsteady_bound_block() -> str:
               f"assumed gain ({sp.values.get('wake_capture_gain', float('nan')):g}) roughly linearly.",
               f"- The torque bounds are {100 * min(torque):.1f}–{100 * max(torque):.1f}% of weight × wing length, "
               f"at most {max(torque) / 0.1:.2f} of the 10% assumed by `--disturbance-fraction 0.1`."]
+    return "\n".join(lines)
+
+
+SPLIT_RUNS = ("pitch40", "roll100", "unsteady_pitch40", "bound_all_steps", "roll_torque_step", "pitch_torque_step")
+SPLIT_RUN_LABELS = {**LABELS, "unsteady_pitch40": "pitch 40°, unsteady terms on", "bound_all_steps": "all channels at the bound",
+                    "roll_torque_step": "roll torque 10% of weight × R", "pitch_torque_step": "pitch torque 10%"}
+
+
+def unsteady_split_block() -> str:
+    """The wide bound split (pyfmu.analysis.unsteady_split_report), the derivative change, and the
+    designs against each bound with their closed loops on the FMU's unsteady maps."""
+    from design.unsteady_check import unsteady_stability
+    from . import analysis
+    rep, narrow = analysis.unsteady_split_report(SPECIES), analysis.unsteady_report(SPECIES)
+    keys = list(narrow["bound"])
+    short = [k.replace("dist_force_", "F_").replace("dist_torque_", "M_") for k in keys]
+    rows = (("narrow bound (`--bound narrow`, default)", narrow["bound_over_reference"]),
+            ("wide, the whole difference (`--bound wide-total`)", rep["total_bound_over_reference"]),
+            ("wide, of it the trim bias", rep["bias_largest_over_reference"]),
+            ("wide, the remainder beyond bias and derivative change", rep["remainder_bound_over_reference"]),
+            ("**wide, additive: bias + remainder (`--bound wide`)**", rep["additive_bound_over_reference"]))
+    lines = ["| bound | " + " | ".join(short) + " |", "|---" * (len(keys) + 1) + "|"]
+    lines += [f"| {label} | " + " | ".join(f"{row[k]:.4f}" for k in keys) + " |" for label, row in rows]
+    rel = [g["relative_derivative_change"] for g in rep["per_gain_set"]]
+    spans = ", ".join(f"{k} {_m(100 * min(r[k] for r in rel), '+.0f')}…{_m(100 * max(r[k] for r in rel), '+.0f')}%"
+                      for k in rel[0])
+    lines += ["", f"Measured on {rep['envelope_points']} envelope points and {rep['derivative_points']} "
+              f"central-difference points, at each of {rep['gain_sets']} gain sets (the nominal gains and the 8 corners "
+              "of their ranges), with the quasi-steady loads at the same points. The derivative change, relative to "
+              f"the quasi-steady derivative, from the least to the largest over the gain sets: {spans}.", ""]
+    maps = analysis.unsteady_maps(SPECIES, None, DELAY)
+    names = (("hinf", "narrow"), ("hinf_wide", "wide"), ("hinf_wide_total", "wide-total"), ("hinfsyn", "narrow"),
+             ("hinfsyn_wide", "wide"), ("hinfsyn_wide_total", "wide-total"), ("peak", "narrow"), ("peak_wide", "wide"))
+    lines += ["| design | bound | certificate | spectral radius on the 9 unsteady maps (largest) |", "|---|---|---|---|"]
+    for name, kind in names:
+        ctrl, why = attempt(name)
+        label = name.split("_")[0].replace("hinfsyn", "hinfsyn").replace("hinf", "hinf")
+        if ctrl is None:
+            lines.append(f"| {label} | {kind} | refused: {why} | |")
+            continue
+        c = ctrl.certificate
+        if "gamma" in c:
+            what = f"γ = {c['gamma']:.3g} (achieved {c['achieved_hinf_norm']:.3g})"
+        else:
+            g = c["guaranteed_bound_display"]
+            what = f"guaranteed θ {g['theta']:.1f}°, φ {g['phi']:.1f}°, w {g['w']:.3f} m/s"
+        radius = unsteady_stability(ctrl, [m for _, m in maps])["max_spectral_radius"]
+        lines.append(f"| {label} | {kind} | {what} | {radius:.4f} |")
+    lines += ["", "On the flapping FMU (`verify`, 120 wingbeats):", ""]
+    for name in ("hinf_wide", "hinfsyn_wide"):
+        runs = ", ".join(f"{SPLIT_RUN_LABELS[s]} {_phrase(run(name, s))}" for s in SPLIT_RUNS)
+        lines.append(f"- {name.replace('_wide', '')}, `--bound wide`: {runs}.")
     return "\n".join(lines)
 
 
@@ -705,6 +764,7 @@ def values() -> dict[str, float]:
 
 BLOCKS = {"design_perturbations": perturbations_table, "design_lqr": lqr_block, "design_hinf": hinf_block,
           "design_unsteady_bound": unsteady_bound_block, "design_unsteady_fct": unsteady_fct_block,
+          "design_unsteady_split": unsteady_split_block,
           "design_lmi": lmi_block, "design_stress": stress_block, "design_at_bound": at_bound_block,
           "design_unsteady_runs": unsteady_block, "design_integral": integral_block,
           "design_continuous_lqr": continuous_lqr_block, "design_hinfsyn": hinfsyn_block,

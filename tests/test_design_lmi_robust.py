@@ -443,3 +443,35 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
     d = json.loads(capsys.readouterr().out)
     assert d["design"] == "peak" and d["type"] == "state_feedback"
     assert d["certificate"]["guaranteed_bound"] == pytest.approx(peak_controller.certificate["guaranteed_bound"])
+
+
+def test_robust_with_a_measured_plant_change_by_hand():
+    """A measured change of the plant (here: the heave damping 50% larger, as the unsteady terms'
+    derivative change enters with ``changes``) extends the polytope by the box shifted by it: for
+    one state the LMIs hold iff |f_j - g_j K| < rho at the 9 grid points and the 9 shifted ones,
+    so the largest rate is found by hand as in the test above; a design at 90% of it meets the
+    rate on the box, on the shifted box and between them (lambda in [0, 1], sampled here), and
+    one at 105% is refused naming the measured changes."""
+    plant, T, c = scalar_plant(), 0.004, 0.5
+    grid = list(itertools.product((-0.2, 0.0, 0.2), repeat=2))
+    pts = [scalar_loop(plant, da + lam * c, db, T) for da, db in grid for lam in (0.0, 1.0)]
+    lines = [(s * f, s * g) for f, g in pts for s in (1, -1)]
+    crossings = [(f1 - f2) / (g1 - g2) for (f1, g1), (f2, g2) in itertools.combinations(lines, 2) if g1 != g2]
+    r_star = min(max(abs(f - g * k) for f, g in pts) for k in crossings)
+    sigma_star = -math.log(r_star) / T
+    without = -math.log(min(max(abs(f - g * k) for f, g in pts[::2]) for k in crossings)) / T
+    assert sigma_star < without            # the change costs decay rate: it is taken, not ignored
+    change = [("heave damping +50%", c * plant.A, np.zeros_like(plant.B))]
+    ctrl = robust_pole_placement(plant, T, decay_rate=0.9 * sigma_star, groups=HEAVE, input_limits=False,
+                                 samples=500, changes=change)
+    assert ctrl.certificate["plant_changes"] == ["heave damping +50%"]
+    k = ctrl.K[VIRTUAL.index("collective_amplitude"), 0]
+    rho = math.exp(-0.9 * sigma_star * T)
+    rng = np.random.default_rng(7)
+    for da, db, lam in [(da, db, lam) for da, db in grid for lam in (0.0, 1.0)] + [
+            (rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform()) for _ in range(200)]:
+        f, g = scalar_loop(plant, da + lam * c, db, T)
+        assert abs(f - g * k) < rho
+    with pytest.raises(DesignError, match="measured plant changes"):
+        robust_pole_placement(plant, T, decay_rate=1.05 * sigma_star, groups=HEAVE, input_limits=False,
+                              samples=500, changes=change)

@@ -459,8 +459,13 @@ def cmd_design(args) -> int:
         from design.robust import robust_pole_placement
         changes = ()
         if args.bound == "wide":       # the unsteady terms' measured derivative change as vertices
-            changes = [(str(c["gains"]), q.A - plant.A, q.B - plant.B) for c, q in
-                       zip(analysis.derivative_changes(args.species), analysis.perturbed_averaged_plants(args.species))]
+            changes = []
+            for c, q in zip(analysis.derivative_changes(args.species), analysis.perturbed_averaged_plants(args.species)):
+                dA, dB = q.A - plant.A, q.B - plant.B
+                # gain sets that give the same change (the wake's timing without wake gain) count once
+                if not any(np.allclose(dA, a, rtol=1e-9, atol=0) and np.allclose(dB, b, rtol=1e-9, atol=0)
+                           for _, a, b in changes):
+                    changes.append((str(c["gains"]), dA, dB))
         ctrl = robust_pole_placement(plant, ts, delay=args.delay, decay_rate=decay_rate,
                                      uncertainty=args.uncertainty, input_limits=args.input_limits, changes=changes)
     elif args.method == "peak":

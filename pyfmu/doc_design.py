@@ -97,7 +97,6 @@ def _makers():
         # against the wide bound (docs/design.md, "The wide bound, split")
         "hinf_wide": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound(None, "wide")), False),
         "hinfsyn_wide": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound(None, "wide")), False),
-        "peak_wide": (lambda: peak_bound(S, T, delay=DELAY, disturbance_bound=bound(None, "wide")), False),
         "hinf_wide_total": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound(None, "wide-total")), False),
         "hinfsyn_wide_total": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound(None, "wide-total")), False),
         **{f"lqr_integral_{ti:g}": (lambda ti=ti: lqr(S, T, delay=DELAY, integral=POSITION, integral_time=ti), False)
@@ -324,11 +323,11 @@ def unsteady_split_block() -> str:
               f"the quasi-steady derivative, from the least to the largest over the gain sets: {spans}.", ""]
     maps = analysis.unsteady_maps(SPECIES, None, DELAY)
     names = (("hinf", "narrow"), ("hinf_wide", "wide"), ("hinf_wide_total", "wide-total"), ("hinfsyn", "narrow"),
-             ("hinfsyn_wide", "wide"), ("hinfsyn_wide_total", "wide-total"), ("peak", "narrow"), ("peak_wide", "wide"))
+             ("hinfsyn_wide", "wide"), ("hinfsyn_wide_total", "wide-total"), ("peak", "narrow"))
     lines += ["| design | bound | certificate | spectral radius on the 9 unsteady maps (largest) |", "|---|---|---|---|"]
     for name, kind in names:
         ctrl, why = attempt(name)
-        label = name.split("_")[0].replace("hinfsyn", "hinfsyn").replace("hinf", "hinf")
+        label = name.split("_")[0]
         if ctrl is None:
             lines.append(f"| {label} | {kind} | refused: {why} | |")
             continue
@@ -342,7 +341,14 @@ def unsteady_split_block() -> str:
         lines.append(f"| {label} | {kind} | {what} | {radius:.4f} |")
     lines += ["", "On the flapping FMU (`verify`, 120 wingbeats):", ""]
     for name in ("hinf_wide", "hinfsyn_wide"):
-        runs = ", ".join(f"{SPLIT_RUN_LABELS[s]} {_phrase(run(name, s))}" for s in SPLIT_RUNS)
+        def phrase(r, recovery):
+            if r.lost:
+                return f"lost ({r.lost})"
+            if recovery and not math.isfinite(r.recovery.settle_time):
+                return "not back within 2° by the end (not tumbled)"
+            return _phrase(r) if recovery else "held"
+        runs = ", ".join(f"{SPLIT_RUN_LABELS[s]} {phrase(run(name, s), s in ('pitch40', 'roll100', 'unsteady_pitch40'))}"
+                         for s in SPLIT_RUNS)
         lines.append(f"- {name.replace('_wide', '')}, `--bound wide`: {runs}.")
     return "\n".join(lines)
 

@@ -330,3 +330,31 @@ def test_wide_bound_takes_the_additive_part():
         assert total[k] == pytest.approx(w["bound"][k], rel=1e-9), k
     with pytest.raises(ValueError, match="bound 'tight'"):
         analysis.disturbance_bound("drosophila", bound="tight")
+
+
+def test_design_against_the_wide_bound_claims_it_and_holds_it_on_the_fmu(tmp_path):
+    """`design hinf --bound wide`: the certificate claims the additive part of the split as its
+    bound, records the closed loop on the 9 unsteady maps (stable on each), and `verify` flies the
+    bound scenario at the bound the certificate claims (every channel stepped at it) and holds it.
+    --bound wide is refused with one error line where no design takes it."""
+    import json
+    from pyfmu import analysis
+    from test_cli import run_main
+    out = tmp_path / "hinf_wide.json"
+    code, lines = run_main("design", "hinf", "--bound", "wide", "--out", str(out))
+    assert code == 0, lines
+    cert = json.loads(out.read_text())["certificate"]
+    assert cert["bound"] == "wide"
+    wide = analysis.disturbance_bound("drosophila", bound="wide")
+    for k, v in cert["disturbance_bound"].items():
+        assert v == pytest.approx(wide[k], rel=1e-12), k
+    um = cert["unsteady_multiplicative"]
+    assert um["plants"] == 9 and um["stable"] and max(um["spectral_radius"]) == um["max_spectral_radius"] < 1
+    code, lines = run_main("verify", str(out), "--scenario", "bound_all_steps")
+    assert code == 0, lines
+    for args in (("design", "lqr", "--bound", "wide"), ("design", "robust", "--bound", "wide-total"),
+                 ("design", "hinf", "--bound", "wide", "--disturbance-fraction", "0.1")):
+        code, lines = run_main(*args)
+        errors = [line for line in lines if "error:" in line]      # after the command's progress line
+        assert code == 2 and len(errors) == 1 and "--bound" in errors[0], lines
+        assert not any("Traceback" in line for line in lines)

@@ -405,7 +405,7 @@ def _split(species_key: str) -> dict:
     for s in out["per_gain_set"]:
         relative.append({f"{r}_{c}": float(s["J"][_LOAD_ROWS.index(r), coords.index(c)]
                                            / J0[_LOAD_ROWS.index(r), coords.index(c)]) for r, c in NAMED_DERIVATIVES})
-    largest = {k: max(abs(rel[k]) for rel in relative) for k in relative[0]}
+    largest = {k: max((rel[k] for rel in relative), key=abs) for k in relative[0]}     # signed
     return {"species": sp.name, "gain_ranges": {k: list(v) for k, v in ranges.items()},
             "rates_rad_s": dict(unsteady.WIDE_RATES), "envelope_points": out["envelope_points"],
             "derivative_points": out["derivative_points"], "gain_sets": out["gain_sets"],

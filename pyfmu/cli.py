@@ -307,11 +307,11 @@ def cmd_unsteady(args) -> int:
               + "".join(f"{w['bound_over_reference'][n]:10.4f}" for n in names))
         print(f"#   wide: {w['envelope_points']} points (rates up to "
               + ", ".join(f"{k} {v:g}" for k, v in w["rates_rad_s"].items()) + f" rad/s) x {w['gain_sets']} gain sets "
-              "(the corners of " + ", ".join(w["gain_ranges"]) + ") and the nominal gains")
+              "(the nominal gains and the corners of the ranges of " + ", ".join(w["gain_ranges"]) + ")")
         sp = rep["split"]
         for key, label in (("bias_largest", "  of it: the trim bias (largest over the gain sets)"),
                            ("remainder_bound", "  of it: remainder beyond bias + derivative change"),
-                           ("additive_bound", "  additive part (bias + remainder): design --bound wide")):
+                           ("additive_bound", "  additive (bias + remainder): design --bound wide")):
             print(f"  {label:<52}" + "".join(f"{sp[key + '_over_reference'][n]:10.4f}" for n in names))
         print(f"#   the rest is proportional to the state: the derivative change at trim (central differences at "
               f"{sp['derivative_points']} points per gain set), parametric uncertainty; its largest relative change "

@@ -358,3 +358,25 @@ def test_design_against_the_wide_bound_claims_it_and_holds_it_on_the_fmu(tmp_pat
         errors = [line for line in lines if "error:" in line]      # after the command's progress line
         assert code == 2 and len(errors) == 1 and "--bound" in errors[0], lines
         assert not any("Traceback" in line for line in lines)
+
+
+def test_perturbed_averaged_plant_adds_the_derivative_change_through_the_body_dynamics():
+    """The plants robust --bound wide takes: the pitch-rate entry of A changes by the measured
+    dM/dq over the pitch inertia (the species' I_yy, by hand: pitch has no product of inertia),
+    the heave entry by dZ/dw over the mass, and the virtual controls see B + Bw J_v exactly
+    (the mixer's pseudo-inverse is its left inverse)."""
+    from design.mixer import mixer_matrix
+    from design.plant import Plant
+    from pyfmu import analysis
+    sp = analysis.analysis("drosophila").species
+    base = Plant.from_dict(analysis.linearize_report("drosophila"))
+    changes = analysis.derivative_changes("drosophila")
+    plants = analysis.perturbed_averaged_plants("drosophila")
+    assert len(plants) == len(changes) == 9
+    q, w = base.states.index("q"), base.states.index("w")
+    M = mixer_matrix(list(base.inputs))
+    Iyy = sp.stroke_plane_inertia()["Iyy"]
+    for c, p in zip(changes, plants):
+        assert p.A[q, q] - base.A[q, q] == pytest.approx(c["J_x"][4, q] / Iyy, rel=1e-9, abs=1e-12)
+        assert p.A[w, w] - base.A[w, w] == pytest.approx(c["J_x"][2, w] / sp.mass, rel=1e-9, abs=1e-12)
+        assert np.allclose((p.B - base.B) @ M, base.Bw @ c["J_v"], rtol=1e-9, atol=1e-12)

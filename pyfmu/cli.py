@@ -457,7 +457,7 @@ def cmd_design(args) -> int:
                        effort=HINFSYN_EFFORT if args.effort is None else args.effort)
     elif args.method == "robust":
         from design.robust import robust_pole_placement
-        changes = ()
+        extra = {}
         if args.bound == "wide":       # the unsteady terms' measured derivative change as vertices
             changes = []
             for c, q in zip(analysis.derivative_changes(args.species), analysis.perturbed_averaged_plants(args.species)):
@@ -466,8 +466,9 @@ def cmd_design(args) -> int:
                 if not any(np.allclose(dA, a, rtol=1e-9, atol=0) and np.allclose(dB, b, rtol=1e-9, atol=0)
                            for _, a, b in changes):
                     changes.append((str(c["gains"]), dA, dB))
+            extra["changes"] = changes
         ctrl = robust_pole_placement(plant, ts, delay=args.delay, decay_rate=decay_rate,
-                                     uncertainty=args.uncertainty, input_limits=args.input_limits, changes=changes)
+                                     uncertainty=args.uncertainty, input_limits=args.input_limits, **extra)
     elif args.method == "peak":
         from design.peak import peak_bound
         ctrl = peak_bound(plant, ts, delay=args.delay,

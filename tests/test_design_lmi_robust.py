@@ -430,6 +430,13 @@ def test_cli_design_robust_and_peak(monkeypatch, capsys, robust_controller, peak
     assert seen["robust"][1] == {"delay": DELAY, "decay_rate": 20.0, "uncertainty": 0.2, "input_limits": True}
     s = robust_controller.certificate["sample"]
     assert f"worst spectral radius {s['max_spectral_radius']:.4f}" in text and "+-20%" in text
+    # --bound wide: the unsteady terms' measured derivative changes reach the design as plant
+    # changes, those of equal gain sets once (at zero wake gain the wake's timing acts on nothing)
+    assert main(["design", "robust", "--model", "averaged", "--bound", "wide"]) == 0
+    capsys.readouterr()
+    changes = seen["robust"][1]["changes"]
+    assert 1 < len(changes) < 9 and len({label for label, _, _ in changes}) == len(changes)
+    assert all(dA.shape == seen["robust"][2].A.shape and np.any(dA) for _, dA, _ in changes)
     assert main(["design", "peak"]) == 0
     text = capsys.readouterr().out
     assert seen["peak"][1]["disturbance_bound"] == pytest.approx(bound)

@@ -339,7 +339,21 @@ def unsteady_split_block() -> str:
             what = f"guaranteed θ {g['theta']:.1f}°, φ {g['phi']:.1f}°, w {g['w']:.3f} m/s"
         radius = unsteady_stability(ctrl, [m for _, m in maps])["max_spectral_radius"]
         lines.append(f"| {label} | {kind} | {what} | {radius:.4f} |")
-    lines += ["", "On the flapping FMU (`verify`, 120 wingbeats):", ""]
+    # the same check on the averaged model: the derivative change measured at the quasi-steady trim
+    from design.hinf import hinf
+    A, T = averaged_plant(), period()
+    perturbed = analysis.perturbed_averaged_plants(SPECIES)
+    labels = [str(c["gains"]) for c in analysis.derivative_changes(SPECIES)]
+    averaged = []
+    for kind in ("narrow", "wide"):
+        check = unsteady_stability(hinf(A, T, delay=DELAY, disturbance_bound=bound(None, kind)), perturbed, labels)
+        worst = int(np.argmax(check["spectral_radius"]))
+        averaged.append(f"{kind} {check['max_spectral_radius']:.4f} (at {labels[worst]})")
+    lines += ["", "The same check on the averaged model, whose derivative change is measured at the quasi-steady "
+              "trim (where the augmented fly is not in equilibrium: the wake proxy's extra lift raises the control "
+              "derivatives there), for hinf made on the averaged model: largest spectral radius "
+              + ", ".join(averaged) + ". The maps are each at their own trim on the flapping orbit, where the "
+              "augmented fly is in equilibrium.", "", "On the flapping FMU (`verify`, 120 wingbeats):", ""]
     for name in ("hinf_wide", "hinfsyn_wide"):
         def phrase(r, recovery):
             if r.lost:

@@ -32,26 +32,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy_model as nm  # noqa: E402
 from pyfmu import build_fmu, load_species  # noqa: E402
+from pyfmu.accuracy import (FLOORS, OUTPUT_INTERVAL, PERTURBATION, REFERENCE_STEPS,  # noqa: E402
+                            WINGBEATS as ERROR_WINGBEATS, body_run, error_sample, error_scale, relative_errors,
+                            relative_errors_over_time)
+from pyfmu.simulate import STATE_UNITS as UNITS  # noqa: E402
 from pyfmu.build import _start_values_text, cmake_executable  # noqa: E402
 from pyfmu.paths import project_root  # noqa: E402
 
 BODY_STATES = nm.BODY_STATES
-UNITS = {"x": "m", "y": "m", "z": "m", "u": "m/s", "v": "m/s", "w": "m/s",
-         "phi": "rad", "theta": "rad", "psi": "rad", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
-#: Error floors per unit: a motion this small counts as "zero" in the relative error.
-FLOORS = {"m": 1e-6, "m/s": 1e-5, "rad": 1e-5, "rad/s": 1e-3}
-PERTURBATION = {"u_start": 0.01, "q_start": 2.0}   # initial body velocity [m/s] and pitch rate [rad/s]
 STOP_TIME = 1.0                                # [s] simulated in the speed runs
-OUTPUT_INTERVAL = 1e-3                         # [s] communication / output step
-ERROR_WINGBEATS = 20                           # the state error is taken after this many wingbeats
 REPEATS = 3                                    # timing: best of
-REFERENCE_STEPS, CHECK_STEPS = 4096, 2048      # steps_per_wingbeat of the converged reference runs
+CHECK_STEPS = 2048                             # steps_per_wingbeat of the convergence check of the reference
 QUADRATURE_REFERENCES = (16, 32)               # n_blade_elements of the quadrature references
 SWEEP_STEPS = (16, 32, 64, 128)
 SWEEP_ELEMENTS = (4, 6, 8)
@@ -96,19 +93,17 @@ def initialize(fmu, md, values: dict) -> None:
 
 # ------------------------------------------------------------------ FMU runs
 
-def run_simulate_fmu(fmu: str, values: dict, stop_time: float) -> tuple[float, np.ndarray, np.ndarray]:
-    """One fmpy.simulate_fmu Co-Simulation run.  Returns (wall time [s], time (K,), body (K, 12))."""
+def run_simulate_fmu(fmu: str, values: dict, stop_time: float) -> tuple[float, np.ndarray]:
+    """One fmpy.simulate_fmu Co-Simulation run.  Returns (wall time [s], body (K, 12))."""
     t0 = time.perf_counter()
-    res = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=stop_time, output_interval=OUTPUT_INTERVAL,
-                       start_values=values, output=list(BODY_STATES))
-    wall = time.perf_counter() - t0
-    return wall, res["time"].copy(), np.column_stack([res[n] for n in BODY_STATES])
+    body = body_run(fmu, values, stop_time)
+    return time.perf_counter() - t0, body
 
 
 def best_simulate_fmu(fmu: str, values: dict, stop_time: float, repeats: int):
     """Best wall time of ``repeats`` simulate_fmu runs, and the (identical) result."""
     runs = [run_simulate_fmu(fmu, values, stop_time) for _ in range(repeats)]
-    return min(r[0] for r in runs), runs[0][1], runs[0][2]
+    return min(r[0] for r in runs), runs[0][1]
 
 
 def low_level_runs(fmu: str, md, values: dict, stop_time: float, repeats: int) -> dict:
@@ -167,21 +162,7 @@ def low_level_runs(fmu: str, md, values: dict, stop_time: float, repeats: int) -
 
 # ------------------------------------------------------------------ errors
 
-def error_scale(ref: np.ndarray, k: int) -> np.ndarray:
-    """Per-state scale of the relative error: max over samples 0..k of |x_ref,i|, at least
-    the unit's floor."""
-    floors = np.array([FLOORS[UNITS[n]] for n in BODY_STATES])
-    return np.maximum(np.abs(ref[:k + 1]).max(axis=0), floors)
-
-
-def relative_errors(test: np.ndarray, ref: np.ndarray, k: int) -> np.ndarray:
-    """e_i at sample k (module docstring).  test, ref: (K, 12) body trajectories."""
-    return np.abs(test[k] - ref[k]) / error_scale(ref, k)
-
-
-def relative_errors_over_time(test: np.ndarray, ref: np.ndarray, k: int) -> np.ndarray:
-    """max over samples 0..k of |x_i - x_ref,i| (same scale as e_i), per state."""
-    return (np.abs(test[:k + 1] - ref[:k + 1]) / error_scale(ref, k)).max(axis=0)
+# (the relative errors e_i: pyfmu.accuracy)
 
 
 # ------------------------------------------------------------------ printing
@@ -242,7 +223,7 @@ def make_setup(fmu_arg: str | None) -> Setup:
     defaults = fmu_defaults(md)
     values = start_values(species)
     f = values["frequency"]
-    k_star = math.ceil(ERROR_WINGBEATS / f / OUTPUT_INTERVAL - 1e-9)
+    k_star = error_sample(f)
     return Setup(fmu=fmu, md=md, species=species, defaults=defaults, values=values, frequency=f,
                  steps0=int(defaults["steps_per_wingbeat"]), elements0=int(defaults["n_blade_elements"]),
                  k_star=k_star, t_star=k_star * OUTPUT_INTERVAL)
@@ -251,7 +232,7 @@ def make_setup(fmu_arg: str | None) -> Setup:
 def part_speed(s: Setup) -> dict:
     """1. Free-flight speed through simulate_fmu and the low-level loop."""
     section(f"1. SPEED: free flight, {STOP_TIME:g} s simulated ({s.periods:.0f} wingbeats), default settings")
-    wall_sim, _, body = best_simulate_fmu(s.fmu, s.values, STOP_TIME, REPEATS)
+    wall_sim, body = best_simulate_fmu(s.fmu, s.values, STOP_TIME, REPEATS)
     low = low_level_runs(s.fmu, s.md, s.values, STOP_TIME, REPEATS)
     n_comm = len(low["times"]) - 1
 
@@ -292,9 +273,9 @@ def part_accuracy(s: Setup, speed: dict) -> dict:
     refs = {}
     for n_el in sorted(set(SWEEP_ELEMENTS) | {s.elements0} | set(QUADRATURE_REFERENCES)):
         refs[(REFERENCE_STEPS, n_el)] = run_simulate_fmu(
-            s.fmu, s.start(steps_per_wingbeat=REFERENCE_STEPS, n_blade_elements=n_el), s.t_star)[2]
+            s.fmu, s.start(steps_per_wingbeat=REFERENCE_STEPS, n_blade_elements=n_el), s.t_star)[1]
     refs[(CHECK_STEPS, s.elements0)] = run_simulate_fmu(
-        s.fmu, s.start(steps_per_wingbeat=CHECK_STEPS, n_blade_elements=s.elements0), s.t_star)[2]
+        s.fmu, s.start(steps_per_wingbeat=CHECK_STEPS, n_blade_elements=s.elements0), s.t_star)[1]
     ref = refs[(REFERENCE_STEPS, s.elements0)]
     columns = {
         f"e default ({s.steps0} st)": relative_errors(body, ref, k),
@@ -325,7 +306,7 @@ def part_accuracy(s: Setup, speed: dict) -> dict:
             if default:
                 wall, b = speed["wall_sim"], body
             else:
-                wall, _, b = best_simulate_fmu(s.fmu, s.start(steps_per_wingbeat=steps, n_blade_elements=n_el),
+                wall, b = best_simulate_fmu(s.fmu, s.start(steps_per_wingbeat=steps, n_blade_elements=n_el),
                                                STOP_TIME, REPEATS)
             e_time = relative_errors(b, refs[(REFERENCE_STEPS, n_el)], k).max()
             e_total = relative_errors(b, refs[(REFERENCE_STEPS, quad_ref)], k).max()
@@ -426,9 +407,9 @@ def fmu_figures(s: Setup, fmu: str) -> dict:
     def own(values):   # an older FMU set the initial body state by the states' own names
         return {(k[:-len("_start")] if k not in names and k.endswith("_start") else k): v for k, v in values.items()}
     values = own(s.values)
-    wall_sim, _, body = best_simulate_fmu(fmu, values, STOP_TIME, REPEATS)
+    wall_sim, body = best_simulate_fmu(fmu, values, STOP_TIME, REPEATS)
     low = low_level_runs(fmu, md, values, STOP_TIME, REPEATS)
-    ref = run_simulate_fmu(fmu, own(s.start(steps_per_wingbeat=REFERENCE_STEPS)), s.t_star)[2]
+    ref = run_simulate_fmu(fmu, own(s.start(steps_per_wingbeat=REFERENCE_STEPS)), s.t_star)[1]
     return {"simulate_fmu [x real time]": STOP_TIME / wall_sim, "FMU2Slave loop [x real time]": STOP_TIME / low["loop"],
             "model alone, one doStep [x real time]": STOP_TIME / low["single"],
             f"error after {ERROR_WINGBEATS} wingbeats": relative_errors(body, ref, s.k_star).max()}

@@ -8,40 +8,38 @@ state after 20 wingbeats against the same FMU at 4096 steps per wingbeat, relati
 state's range with its floor), at each steps_per_wingbeat, and with --quadrature the
 quadrature (model) error of the 4096-step run against n_blade_elements = 32.
 
-Why several starts: the error is not monotone in the step (near the stroke reversals an
-element's velocity passes zero inside an RK4 step, where the force is only C^3, and where
-that falls moves with N), so a default chosen on the benchmark's start alone can be lucky.
+Why several starts: the error is not monotone in the step and converges more slowly than the
+methods' orders until N is in the hundreds (try --steps 72 144 288 576): near each stroke
+reversal every blade element's velocity passes close to zero at a time of its own, set by the
+body's velocity, and its force turns through all angles of attack within microseconds, inside
+a step. So a default chosen on the benchmark's start alone can be lucky, and the lateral
+starts (sideslip, roll-yaw), whose yaw angle nothing restores, have the largest errors
+(docs/model.md, "Integration").  The starts and the error are pyfmu.accuracy's.
 """
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_fmu as bf  # noqa: E402
 from pyfmu import build_fmu, load_species  # noqa: E402
+from pyfmu.accuracy import (OUTPUT_INTERVAL, REFERENCE_STEPS, STARTS, body_run, error_sample,  # noqa: E402
+                            relative_errors, step_errors)
 
-#: Initial body states [m/s, rad/s] (FMU *_start parameters); "bench" is bench_fmu.py's.
-STARTS = {
-    "bench": dict(u_start=0.01, q_start=2.0),
-    "rest": dict(u_start=0.0, q_start=0.0),
-    "sideslip": dict(v_start=0.01, p_start=2.0),
-    "pitch5": dict(u_start=0.02, q_start=5.0),
-    "roll-yaw": dict(w_start=-0.01, p_start=-3.0, r_start=1.0),
-}
-
-
-def errors(fmu: str, species, start: dict, steps: list[int], n_el: int, k: int, t: float,
+def errors(fmu: str, species, start: dict, steps: list[int], n_el: int,
            quadrature: bool) -> tuple[list[float], float | None]:
     """Time-step errors at each steps_per_wingbeat and optionally the quadrature error."""
-    def run(n_steps, elements):
-        values = bf.start_values(species, steps_per_wingbeat=n_steps, n_blade_elements=elements, **start)
-        return bf.run_simulate_fmu(fmu, values, t)[2]
-    ref = run(bf.REFERENCE_STEPS, n_el)
-    e = [bf.relative_errors(run(n, n_el), ref, k).max() for n in steps]
-    q = bf.relative_errors(ref, run(bf.REFERENCE_STEPS, 32), k).max() if quadrature else None
+    e = [x.max() for x in step_errors(fmu, species, start, steps, n_el)]
+    q = None
+    if quadrature:
+        k = error_sample(species.frequency)
+        def run(elements):
+            values = {**species.fmu_start_values(), **start, "steps_per_wingbeat": REFERENCE_STEPS,
+                      "n_blade_elements": elements}
+            return body_run(fmu, values, k * OUTPUT_INTERVAL)
+        q = relative_errors(run(n_el), run(32), k).max()
     return e, q
 
 
@@ -54,15 +52,13 @@ def main() -> None:
     args = parser.parse_args()
     species = load_species("drosophila")
     fmu = str(args.fmu or build_fmu(species))
-    k = math.ceil(bf.ERROR_WINGBEATS / species.frequency / bf.OUTPUT_INTERVAL - 1e-9)
-    t = k * bf.OUTPUT_INTERVAL
     headers = ["n_blade_elements", "start", *(f"e N={n}" for n in args.steps)]
     if args.quadrature:
         headers.append("quadrature e (n vs 32)")
     rows = []
     for n_el in args.elements:
         for name, start in STARTS.items():
-            e, q = errors(fmu, species, start, args.steps, n_el, k, t, args.quadrature)
+            e, q = errors(fmu, species, start, args.steps, n_el, args.quadrature)
             rows.append([str(n_el), name, *(f"{x:.2e}" for x in e), *([f"{q:.2e}"] if q is not None else [])])
     bf.print_table(headers, rows)
 

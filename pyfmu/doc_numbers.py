@@ -281,13 +281,15 @@ def _group(prefix: str) -> dict[str, float]:
         return {f"campaign.{k}": v for k, v in doc_campaign.values().items()}
     if prefix == "fmu":
         return fmu_values()
+    if prefix == "integration":
+        return integration_values()
     return checked_values()
 
 
 def value(key: str) -> float:
     """The value of a marked key (KeyError if no such key)."""
     prefix = key.split(".", 1)[0]
-    return _group(prefix if prefix in ("design", "campaign", "fmu") else "")[key]
+    return _group(prefix if prefix in ("design", "campaign", "fmu", "integration") else "")[key]
 
 
 def fmu_values() -> dict[str, float]:
@@ -307,6 +309,28 @@ def fmu_values() -> dict[str, float]:
         out[f"fmu.ctl.{name.lower()}"] = float(number)
     out["fmu.ctl.delay_samples"] = out["fmu.ctl.pending"] - 1
     return out
+
+
+def integration_values() -> dict[str, float]:
+    """docs/model.md, "Integration": the Drosophila FMU's time-step error e after 20 wingbeats at
+    its default steps_per_wingbeat from each start of ``pyfmu.accuracy.STARTS``, in units of 1e-6
+    ("integration.<start>_ppm", "-" in a start's name written "_")."""
+    from . import accuracy
+    from .build import build_fmu
+    species = load_species("drosophila")
+    fmu = build_fmu(species)
+    out = {}
+    for name, start in accuracy.STARTS.items():
+        (e,) = accuracy.step_errors(fmu, species, start, [default_steps_per_wingbeat(fmu)])
+        key = name.replace("-", "_")
+        out[f"integration.{key}_ppm"] = 1e6 * float(e.max())
+    return out
+
+
+def default_steps_per_wingbeat(fmu) -> int:
+    """The FMU's default steps_per_wingbeat (its modelDescription's start value)."""
+    from .simulate import model_description
+    return int(next(v.start for v in model_description(fmu).modelVariables if v.name == "steps_per_wingbeat"))
 
 
 @lru_cache(maxsize=1)

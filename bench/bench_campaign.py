@@ -58,31 +58,31 @@ def main() -> None:
 
     C.run_batch(ctx, plan[:1], scenarios[:1])                  # warm up this process
     best = {}
-    clusters = {}
-    try:
-        for w in (1, 2):
-            cl = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0",
-                              silence_logs=logging.ERROR)
-            clusters[w] = (cl, Client(cl.scheduler_address))
-            clusters[w][1].run(lambda: None)
-            C.run_plan(ctx, plan[:w], scenarios[:1], client=clusters[w][1], per_task=1, progress=False)   # warm up
-        for _ in range(args.repeat):
-            t = time.perf_counter()
-            rows = C.run_batch(ctx, plan, scenarios)
-            wall = time.perf_counter() - t
-            if wall < best.get("in-process", (1e9,))[0]:
-                best["in-process"] = (wall, wall, _cpu_share(rows))
-            for w in (1, 2):
-                with get_task_stream(clusters[w][1]) as stream:
-                    rows, wall, _ = C.run_plan(ctx, plan, scenarios, client=clusters[w][1], progress=False)
+    for _ in range(args.repeat):
+        t = time.perf_counter()
+        rows = C.run_batch(ctx, plan, scenarios)
+        wall = time.perf_counter() - t
+        if wall < best.get("in-process", (1e9,))[0]:
+            best["in-process"] = (wall, wall, _cpu_share(rows))
+    # one cluster at a time (an idle second cluster's processes would share the cores), started
+    # and warmed up (imports, the FMU written on each worker) before the clock starts
+    for w in (1, 2):
+        cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.ERROR)
+        client = Client(cluster.scheduler_address)
+        try:
+            client.run(lambda: None)
+            C.run_plan(ctx, plan[:w], scenarios[:1], client=client, per_task=1, progress=False)
+            for _ in range(args.repeat):
+                with get_task_stream(client) as stream:
+                    rows, wall, _ = C.run_plan(ctx, plan, scenarios, client=client, progress=False)
                 tasks = sum(ss["stop"] - ss["start"] for task in stream.data for ss in task["startstops"]
                             if ss["action"] == "compute")
                 if wall < best.get(w, (1e9,))[0]:
                     best[w] = (wall, tasks, _cpu_share(rows))
-    finally:
-        for cl, client in clusters.values():
+        finally:
             client.close()
-            cl.close()
+            cluster.close()
 
     serial_wall = best["in-process"][0]
     print(f"{'configuration':<14} {'wall [s]':>9} {'runs/s':>8} {'task compute [s]':>17} {'CPU share of runs':>18}")

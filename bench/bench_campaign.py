@@ -5,6 +5,9 @@ two, side by side in one run, with the ratios.
 
 The same plan (seeded samples x every verify scenario) runs in each configuration; clusters are
 started and warmed up (imports, the FMU written on each worker) before the clock starts.
+Beside them the same plan split over one and two plain processes (multiprocessing, no Dask):
+their ratio is what the two cores give two independent jobs (on a machine whose cores share
+caches, memory bandwidth or a physical core, less than 2), the ceiling of any scale-out here.
 Dask's overhead is the wall time (times the workers) beyond the tasks' own compute time
 (Dask's task stream), as a fraction of that compute time; the target is a speed-up of at least 1.8 from the second worker and an
 overhead below 10%.  The numbers depend on what else the machine is running (os.getloadavg is
@@ -37,6 +40,27 @@ def _cpu_share(rows) -> float:
     """CPU time over wall time of the runs: 1 when each process had a core to itself; below 1
     when the machine's other jobs took the cores (then the speed-up says nothing of Dask)."""
     return sum(r["run_cpu_seconds"] for r in rows) / sum(r["run_seconds"] for r in rows)
+
+
+def _warm(ctx, plan, scenarios) -> None:
+    """Imports and the FMU on disk in a pool process (outside the timings)."""
+    C.run_batch(ctx, plan[:1], scenarios[:1])
+
+
+def _plain_processes(ctx, plan, scenarios, n: int, repeat: int) -> float:
+    """Best wall time [s] of the plan split into n consecutive parts run by n plain processes at
+    once (multiprocessing, no Dask): what the cores give two independent jobs, the ceiling of
+    any scale-out on this machine."""
+    import multiprocessing
+    parts = [list(g) for g in C.batches(plan, n, per_task=-(-len(plan) // n))]
+    with multiprocessing.get_context("spawn").Pool(n) as pool:
+        pool.starmap(_warm, [(ctx, plan, scenarios)] * n)
+        best = float("inf")
+        for _ in range(repeat):
+            t = time.perf_counter()
+            pool.starmap(C.run_batch, [(ctx, part, scenarios) for part in parts])
+            best = min(best, time.perf_counter() - t)
+    return best
 
 
 def main() -> None:
@@ -84,13 +108,18 @@ def main() -> None:
             client.close()
             cluster.close()
 
+    plain = {n: _plain_processes(ctx, plan, scenarios, n, args.repeat) for n in (1, 2)}
+
     serial_wall = best["in-process"][0]
     print(f"{'configuration':<14} {'wall [s]':>9} {'runs/s':>8} {'task compute [s]':>17} {'CPU share of runs':>18}")
     for key, label in (("in-process", "in-process"), (1, "1 worker"), (2, "2 workers")):
         wall, tasks, share = best[key]
         print(f"{label:<14} {wall:9.2f} {n_runs / wall:8.1f} {tasks:17.2f} {share:18.2f}")
     (w1, t1, _), (w2, t2, _) = best[1], best[2]
-    print(f"speed-up from the second worker: {w1 / w2:.2f}x (target >= 1.8)")
+    ceiling = plain[1] / plain[2]
+    print(f"speed-up from the second worker: {w1 / w2:.2f}x (target >= 1.8); two plain processes without Dask "
+          f"(multiprocessing, the same split): {ceiling:.2f}x ({plain[1]:.2f} s -> {plain[2]:.2f} s), the most the "
+          f"cores give; Dask reaches {w1 / w2 / ceiling:.0%} of it")
     print(f"Dask overhead: one worker {(w1 - t1) / t1:.1%}, two workers {(2 * w2 - t2) / t2:.1%} of the tasks' compute "
           f"time (wall x workers beyond it; target < 10%); one worker against in-process {w1 / serial_wall - 1:+.1%}")
     print(f"tasks' compute time on two workers vs one: {t2 / t1:.2f} (above 1: the two processes slow each other, "

@@ -253,3 +253,130 @@ def test_wide_envelope_reaches_the_verification_rates_and_bounds_the_narrow_one(
     all_terms = rep["terms"][" + ".join(TERMS)]["bound"]
     for k, v in all_terms.items():
         assert w["bound"][k] >= v * (1 - 1e-9), k
+
+
+def test_split_of_affine_and_quadratic_differences():
+    """The split by hand: a load difference affine in the deviation from trim (bias + J x) leaves
+    no remainder and gives back J and the bias; adding c x_k^2 leaves exactly c x_k^2 as the
+    remainder (a central difference of a quadratic has no error at trim: the slope stays J)."""
+    from pyfmu.unsteady import split_differences
+    rng = np.random.default_rng(3)
+    n_loads, n_coords, h = 6, 11, 0.1
+    J, bias = rng.normal(size=(n_loads, n_coords)), rng.normal(size=n_loads)
+    x = np.vstack([np.zeros(n_coords), rng.normal(size=(20, n_coords))])
+    dx = np.zeros((2 * n_coords, n_coords))
+    for k in range(n_coords):
+        dx[2 * k, k], dx[2 * k + 1, k] = h, -h
+    sp = split_differences(bias + x @ J.T, x, bias + dx @ J.T, dx)
+    assert np.allclose(sp["J"], J, atol=1e-12) and np.allclose(sp["bias"], bias, atol=1e-15)
+    assert np.max(np.abs(sp["remainder"])) < 1e-12
+    assert np.allclose(sp["additive"], bias, atol=1e-12)
+    c = rng.normal(size=n_loads)
+    quad = lambda z: bias + z @ J.T + np.outer(z[:, 4] ** 2, c)
+    sp = split_differences(quad(x), x, quad(dx), dx)
+    assert np.allclose(sp["J"], J, atol=1e-12)
+    assert np.allclose(sp["remainder"], np.outer(x[:, 4] ** 2, c), atol=1e-12)
+    with pytest.raises(ValueError, match="trim"):
+        split_differences(quad(x[1:]), x[1:], quad(dx), dx)
+
+
+def test_split_on_the_fmu_corners_contain_interior_gains():
+    """Measured on the FMU over the wide envelope: the split's coordinates give back the virtual
+    control steps of the envelope (the mixer's pseudo-inverse); without the wake proxy (gain 0)
+    the trim bias vanishes (the added-mass force averages to zero over a period and the
+    rotational circulation of a rotation symmetric about the reversal cancels), so the bias is
+    the wake proxy's; and the additive bound and the whole difference at the corners of the
+    gains' ranges contain those at gain values drawn inside them."""
+    from design.lqr import CONTROL_RANGE
+    from design.mixer import VIRTUAL
+    from pyfmu import analysis
+    from pyfmu.unsteady import SPLIT_STATES, split_coordinates, unsteady_split, wide_envelope
+    a = analysis.analysis("drosophila")
+    points = wide_envelope(a.trim.inputs)
+    x = split_coordinates(a.trim.inputs, points)
+    for (label, _, _), row in zip(points, x):
+        for j, control in enumerate(VIRTUAL):
+            if label.startswith(control + " "):
+                assert abs(abs(row[len(SPLIT_STATES) + j]) - CONTROL_RANGE[control]) < 1e-12
+    rep = analysis.unsteady_split_report("drosophila")
+    assert rep["gain_sets"] == 9 and rep["envelope_points"] == len(points)
+    weight = a.species.mass * a.species.gravity
+    for s in rep["per_gain_set"]:
+        if isinstance(s["gains"], dict) and s["gains"]["wake_capture_gain"] == 0.0:
+            # zero to the stroke average's quadrature error (the wake proxy's bias is 1e4 times more)
+            assert max(abs(v) / (weight if "force" in k else weight * a.species.wing_length)
+                       for k, v in s["bias"].items()) < 1e-4
+    assert rep["bias_largest"]["dist_force_z"] > 0.1 * weight
+    sp = a.species
+    rng = np.random.default_rng(11)
+    inside = [{n: float(rng.uniform(sp.uncertainty[n].low, sp.uncertainty[n].high))
+               for n in ("wake_capture_gain", "wake_capture_time", "pitch_axis")} for _ in range(2)]
+    interior = unsteady_split(a.fmu, a.trim.inputs, inside)
+    for k, name in enumerate(rep["additive_bound"]):
+        assert interior["additive_bound"][k] <= rep["additive_bound"][name] * (1 + 1e-9), name
+        assert interior["total_bound"][k] <= rep["total_bound"][name] * (1 + 1e-9), name
+
+
+def test_wide_bound_takes_the_additive_part():
+    """design --bound wide takes the additive part of the split; over the same points and gains
+    the whole difference bounds it from above up to what the derivative change cancels, and
+    the wide-total bound is the wide report's (the same maximum, two paths)."""
+    from pyfmu import analysis
+    wide, total = analysis.disturbance_bound("drosophila", bound="wide"), analysis.disturbance_bound("drosophila", bound="wide-total")
+    rep = analysis.unsteady_split_report("drosophila")
+    assert wide == rep["additive_bound"]
+    w = analysis.wide_bound_report("drosophila")
+    for k in total:
+        assert total[k] == pytest.approx(w["bound"][k], rel=1e-9), k
+    with pytest.raises(ValueError, match="bound 'tight'"):
+        analysis.disturbance_bound("drosophila", bound="tight")
+
+
+def test_design_against_the_wide_bound_claims_it_and_holds_it_on_the_fmu(tmp_path):
+    """`design hinf --bound wide`: the certificate claims the additive part of the split as its
+    bound, records the closed loop on the 9 unsteady maps (stable on each), and `verify` flies the
+    bound scenario at the bound the certificate claims (every channel stepped at it) and holds it.
+    --bound wide is refused with one error line where no design takes it."""
+    import json
+    from pyfmu import analysis
+    from test_cli import run_main
+    out = tmp_path / "hinf_wide.json"
+    code, lines = run_main("design", "hinf", "--bound", "wide", "--out", str(out))
+    assert code == 0, lines
+    cert = json.loads(out.read_text())["certificate"]
+    assert cert["bound"] == "wide"
+    wide = analysis.disturbance_bound("drosophila", bound="wide")
+    for k, v in cert["disturbance_bound"].items():
+        assert v == pytest.approx(wide[k], rel=1e-12), k
+    um = cert["unsteady_multiplicative"]
+    assert um["plants"] == 9 and um["stable"] and max(um["spectral_radius"]) == um["max_spectral_radius"] < 1
+    code, lines = run_main("verify", str(out), "--scenario", "bound_all_steps")
+    assert code == 0, lines
+    for args in (("design", "lqr", "--bound", "wide"), ("design", "robust", "--bound", "wide-total"),
+                 ("design", "hinf", "--bound", "wide", "--disturbance-fraction", "0.1")):
+        code, lines = run_main(*args)
+        errors = [line for line in lines if "error:" in line]      # after the command's progress line
+        assert code == 2 and len(errors) == 1 and "--bound" in errors[0], lines
+        assert not any("Traceback" in line for line in lines)
+
+
+def test_perturbed_averaged_plant_adds_the_derivative_change_through_the_body_dynamics():
+    """The plants robust --bound wide takes: the pitch-rate entry of A changes by the measured
+    dM/dq over the pitch inertia (the species' I_yy, by hand: pitch has no product of inertia),
+    the heave entry by dZ/dw over the mass, and the virtual controls see B + Bw J_v exactly
+    (the mixer's pseudo-inverse is its left inverse)."""
+    from design.mixer import mixer_matrix
+    from design.plant import Plant
+    from pyfmu import analysis
+    sp = analysis.analysis("drosophila").species
+    base = Plant.from_dict(analysis.linearize_report("drosophila"))
+    changes = analysis.derivative_changes("drosophila")
+    plants = analysis.perturbed_averaged_plants("drosophila")
+    assert len(plants) == len(changes) == 9
+    q, w = base.states.index("q"), base.states.index("w")
+    M = mixer_matrix(list(base.inputs))
+    Iyy = sp.stroke_plane_inertia()["Iyy"]
+    for c, p in zip(changes, plants):
+        assert p.A[q, q] - base.A[q, q] == pytest.approx(c["J_x"][4, q] / Iyy, rel=1e-9, abs=1e-12)
+        assert p.A[w, w] - base.A[w, w] == pytest.approx(c["J_x"][2, w] / sp.mass, rel=1e-9, abs=1e-12)
+        assert np.allclose((p.B - base.B) @ M, base.Bw @ c["J_v"], rtol=1e-9, atol=1e-12)

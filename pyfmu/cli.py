@@ -406,6 +406,8 @@ def cmd_design(args) -> int:
     ts = None if args.continuous else (args.sample_time or 1.0 / f)
     if args.integral and args.method != "lqr":
         raise ValueError(f"--integral is for lqr, not {args.method}")
+    if args.integral_time is not None and not args.integral:
+        raise ValueError("--integral-time: give --integral STATES too")
     if ts is None and args.method != "lqr":
         raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
     # robust: the averaged box unless asked for the maps, which over the declared ranges take many
@@ -426,8 +428,16 @@ def cmd_design(args) -> int:
         raise ValueError(f"--bound {args.bound}: for hinf, hinfsyn and peak with the measured bound (not with "
                          "--disturbance-fraction), and for robust on the averaged box (the unsteady terms' derivative "
                          "change as vertices; the maps' family has the terms and their gains already)")
-    if given and not on_maps:
-        raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled)")
+    # lqr --delay-range: one gain over the maps at the delay nodes and the declared parameters
+    over_delays = args.method == "lqr" and args.delay_range is not None
+    if over_delays:
+        wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed")]
+        if wrong or args.continuous or model != "sampled" or args.sample_time:
+            raise ValueError("lqr --delay-range: on the one-wingbeat maps only (no --continuous, --model averaged, "
+                             f"--sample-time{', ' + ', '.join(wrong) if wrong else ''})")
+    elif given and not on_maps:
+        raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled) "
+                         "or of lqr --delay-range")
     if on_maps:
         from design.robust_maps import robust_polytope
         from pyfmu.polytope import map_family
@@ -446,10 +456,28 @@ def cmd_design(args) -> int:
                                         origin=f"sampled model of {args.species}")
     if on_maps:
         pass                    # designed above, on the family of maps
+    elif over_delays:
+        from design import lqr_delays as LD
+        from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
+        integral = ()
+        if args.integral:
+            integral = INTEGRAL_SETS.get(args.integral) or tuple(s.strip() for s in args.integral.split(","))
+        ctrl = LD.over_declared_uncertainty(
+            args.species, tuple(args.delay_range), delay=args.delay,
+            dominant=LD.DEFAULT_DOMINANT if args.dominant is None else args.dominant,
+            remainder_samples=LD.DEFAULT_REMAINDER_SAMPLES if args.remainder_samples is None else args.remainder_samples,
+            seed=LD.DEFAULT_SEED if args.seed is None else args.seed,
+            effort=LD.DEFAULT_RANGE_EFFORT if args.effort is None else args.effort, integral=integral,
+            integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time,
+            decay_rate=LD.DEFAULT_RANGE_DECAY_RATE if args.decay_rate is None else args.decay_rate)
     elif args.method == "lqr":
+        from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
+        integral = ()
+        if args.integral:
+            integral = INTEGRAL_SETS.get(args.integral) or tuple(s.strip() for s in args.integral.split(","))
         ctrl = lqr(plant, ts, delay=0.0 if args.continuous else args.delay,
-                   effort=LQR_EFFORT if args.effort is None else args.effort,
-                   integral=tuple(s.strip() for s in args.integral.split(",")) if args.integral else ())
+                   effort=LQR_EFFORT if args.effort is None else args.effort, integral=integral,
+                   integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time)
     elif args.method == "hinfsyn":
         from design.hinfsyn import DEFAULT_EFFORT as HINFSYN_EFFORT, hinfsyn
         ctrl = hinfsyn(plant, ts, delay=args.delay,
@@ -523,6 +551,20 @@ def cmd_design(args) -> int:
               f" ({'stable on all' if um['stable'] else 'UNSTABLE on some'}; checked there, not proved between them)")
     if args.method in ("robust", "peak"):
         print("\n".join(_robust_lines(cert) if args.method == "robust" else _peak_lines(cert)))
+        if args.out:
+            print(f"wrote {args.out}")
+        return 0
+    if "node_delays_s" in cert:          # lqr --delay-range (design.lqr_delays)
+        maps = cert.get("maps") or {}
+        fam = maps.get("family")
+        print(f"# one gain over {len(cert['node_delays_s'])} maps (the nominal plant at "
+              f"{', '.join(f'{d * 1e3:.1f}' for d in maps.get('nominal_delay_nodes_s', []))} ms"
+              + (f"; {fam['vertices']} vertices of {', '.join(fam['dominant'])} at the delay nodes and "
+                 f"{fam['drawn_plants']} drawn plants (seed {fam['seed']})" if fam else "") + ")")
+        print(f"# closed loop spectral radius {cert['value']:.4f} at the maps (worst), "
+              f"{max(cert['check_spectral_radius'], default=float('nan')):.4f} at {len(cert['check_delays_s'])} check "
+              f"maps; internal delay {cert['internal_delay_s'] * 1e3:.2f} ms; cost {cert['start_cost']:.4g} -> "
+              f"{cert['cost']:.4g} (started from the LQR with effort {cert['start_effort']:g})")
         if args.out:
             print(f"wrote {args.out}")
         return 0
@@ -852,16 +894,24 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--continuous", action="store_true", help="continuous-time design (no delay)")
     d.add_argument("--effort", type=positive_float, default=None, help="control-effort weight (> 0) on the Bryson-scaled problem (default: 1 for lqr and hinfsyn, 10 for hinf)")
     d.add_argument("--integral", nargs="?", const="x,y,z", default=None, metavar="STATES",
-                   help="lqr: integral action on these states, comma-separated (default when given alone: x,y,z)")
+                   help="lqr: integral action on these states, comma-separated, or 'position' (x,y,z) or 'attitude' "
+                        "(theta,psi: the angles the controls can hold; removes the drawn plants' trim offsets, "
+                        "docs/campaign.md) (default when given alone: x,y,z)")
+    d.add_argument("--integral-time", type=positive_float, default=None, metavar="SECONDS",
+                   help="lqr --integral: the integral time T_i [s] of the Bryson scaling (default 0.1)")
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
-                        "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection)")
+                        "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection; lqr "
+                        "--delay-range: every map's spectral radius below exp(-rate T), default 8)")
     d.add_argument("--dominant", type=int, default=None, metavar="K",
                    help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "
                         "move the one-wingbeat map most, measured (default 1; each more doubles the vertices and "
                         "the synthesis takes minutes per solve)")
     d.add_argument("--delay-range", type=nonnegative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
-                   help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range)")
+                   help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range); "
+                        "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
+                        "parameters (--dominant, default 2; --remainder-samples, default 12; --seed, default 3; "
+                        "effort default 30, --decay-rate default 8; design.lqr_delays; several minutes)")
     d.add_argument("--remainder-samples", type=int, default=None, metavar="N",
                    help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
     d.add_argument("--remainder", choices=("points", "ball"), default=None,

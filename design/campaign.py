@@ -405,7 +405,9 @@ def run_plan(ctx: Context, plan: list[PlantSample], scenarios: list[Scenario], *
         return rows, _time.perf_counter() - started, 1
     from dask.distributed import as_completed
     n_workers = max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
-    ctx_future = client.scatter(ctx, broadcast=True)
+    # a key of its own (hash=False): with the content hash a second call on the same context would
+    # share the first one's key, and the first future's release would drop the data under it
+    ctx_future = client.scatter(ctx, broadcast=True, hash=False)
     groups = batches(plan, n_workers, per_task)
     futures = [client.submit(run_batch, ctx_future, g, scenarios, pure=False) for g in groups]
     rows = []

@@ -215,3 +215,22 @@ def test_demo_section_is_markdown_with_its_plots(lqr_file, open_loop_file, clien
                           scenarios=["pitch40"], client=client)
     assert "| lqr | pitch40 |" in text and "| open_loop | pitch40 | 0/1 |" in text
     assert "](campaign/recovery_times.png)" in text and (tmp_path / "campaign" / "campaign.parquet").is_file()
+
+
+def test_the_same_context_runs_again_and_again_on_one_client(prepared, client, species):
+    """run_plan called repeatedly on one client with the same context (bench_campaign's repeats,
+    a user's loop): each call scatters the context under a key of its own.  Under its content
+    hash the calls shared one key, and a finished call's released future dropped the data the
+    next one's tasks needed ("lost dependencies", seen in bench_campaign)."""
+    controller, _, ctx = prepared
+    plan = C.draw_samples(species, 2, 4, controller.delay)
+    scenarios = C.select_scenarios(["pitch40"])
+    import dataclasses
+    small = dataclasses.replace(ctx, wingbeats=6)
+    first = None
+    for _ in range(6):
+        rows, _, workers = C.run_plan(small, plan, scenarios, client=client, per_task=1, progress=False)
+        rows = [{k: v for k, v in r.items() if k not in ("run_seconds", "run_cpu_seconds")} for r in rows]
+        assert workers == 2 and len(rows) == 2
+        first = first or rows
+        assert rows == first

@@ -319,18 +319,12 @@ def integration_values() -> dict[str, float]:
     from .build import build_fmu
     species = load_species("drosophila")
     fmu = build_fmu(species)
+    steps = int(_group("fmu")["fmu.start.steps_per_wingbeat"])
     out = {}
     for name, start in accuracy.STARTS.items():
-        (e,) = accuracy.step_errors(fmu, species, start, [default_steps_per_wingbeat(fmu)])
-        key = name.replace("-", "_")
-        out[f"integration.{key}_ppm"] = 1e6 * float(e.max())
+        (e,) = accuracy.step_errors(fmu, species, start, [steps])
+        out[f"integration.{name.replace('-', '_')}_ppm"] = 1e6 * float(e.max())
     return out
-
-
-def default_steps_per_wingbeat(fmu) -> int:
-    """The FMU's default steps_per_wingbeat (its modelDescription's start value)."""
-    from .simulate import model_description
-    return int(next(v.start for v in model_description(fmu).modelVariables if v.name == "steps_per_wingbeat"))
 
 
 @lru_cache(maxsize=1)

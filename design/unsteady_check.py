@@ -11,9 +11,7 @@ against the additive bound only.
 """
 from __future__ import annotations
 
-import numpy as np
-
-from .scaled import closed_loop_on_delayed_model
+from .compare import spectral_radius_on_delayed_model
 
 
 def unsteady_stability(controller, plants, labels=None, what: str = "") -> dict:
@@ -22,7 +20,7 @@ def unsteady_stability(controller, plants, labels=None, what: str = "") -> dict:
     plants = list(plants)
     if not plants:
         raise ValueError("unsteady_stability: no plants")
-    radii = [float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(controller, p))))) for p in plants]
+    radii = [spectral_radius_on_delayed_model(controller, p) for p in plants]
     return {"plants": len(plants), "what": what, "spectral_radius": radii, "max_spectral_radius": max(radii),
             "stable": bool(max(radii) < 1.0),
             "gain_sets": [str(l) for l in (labels if labels is not None else range(len(plants)))],

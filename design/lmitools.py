@@ -66,7 +66,8 @@ def decoupled_blocks(F, G, Gw=None, tolerance: float = COUPLING_TOLERANCE) -> li
     return blocks
 
 
-def solve(problem, solver: str | None = None, fallback=True, options: dict | None = None) -> str | None:
+def solve(problem, solver: str | None = None, fallback=True, options: dict | None = None,
+          accept_inaccurate=None) -> str | None:
     """Solve a cvxpy problem with Clarabel, then with SCS if Clarabel does not reach status
     optimal; the name of the solver that did, or None.  Only a status optimal counts.
 
@@ -76,7 +77,10 @@ def solve(problem, solver: str | None = None, fallback=True, options: dict | Non
               (an infeasible specification: X = W = 0 is then the best) ends Clarabel at status
               optimal_inaccurate with a margin of about -1e-8, and SCS takes minutes to say the
               same; the callers pass a function to skip it then.
-    options   {solver name: keyword arguments} passed to it."""
+    options   {solver name: keyword arguments} passed to it.
+    accept_inaccurate  a function of the solution: a status optimal_inaccurate counts (returned as
+              "<solver> (optimal_inaccurate)") if it says so; for callers that check the solution on
+              the numbers afterwards."""
     import cvxpy as cp
     names = [solver] if solver else (["CLARABEL", "SCS"] if fallback is not False else ["CLARABEL"])
     for k, name in enumerate(names):
@@ -88,6 +92,8 @@ def solve(problem, solver: str | None = None, fallback=True, options: dict | Non
                 continue
         if problem.status == "optimal":
             return name
+        if problem.status == "optimal_inaccurate" and accept_inaccurate is not None and accept_inaccurate():
+            return f"{name} (optimal_inaccurate)"
         if callable(fallback) and k + 1 < len(names) and not fallback():
             return None
     return None

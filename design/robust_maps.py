@@ -121,42 +121,80 @@ def state_names(states, L: int) -> list[str]:
 
 
 class _Block:
-    """The LMIs of one block; its states ordered with the command filter's last, so that X is
-    block-diagonal between them and the rest and W is zero on them (the law does not read them)."""
+    """The LMIs of one block; its states ordered with the command filter's last, so that the law
+    does not read them (W, or L, zero on them, X or the slack G block-diagonal between them and
+    the rest).
 
-    def __init__(self, states, inputs, nfree, Fs, Gs, delta, rho, limits, contain):
+    lyapunov "common": one X for every point (module docstring); "vertex": X_j per point and a
+    common slack G (not symmetric), the extended LMIs of de Oliveira, Bernussou & Geromel (1999),
+
+        [[rho X_j, F_j G + G_j L], [(.)^T, rho (G + G^T - X_j)]] > 0,   K = -L G^-1,
+
+    which imply A_j X_j A_j^T < rho^2 X_j for A_j = F_j - G_j K (G + G^T - X <= G^T X^-1 G), and,
+    being affine in (F_j, G_j, X_j), the same with X(a) = sum a_j X_j on every convex combination
+    a of the points: a Lyapunov function V = z^T X(a)^-1 z of its own for every plant of the hull
+    that does not change with time.  The input limits [[1, L_r], [L_r^T, G + G^T - X_j]] >= 0
+    (K_r X_j K_r^T <= 1) and the contained perturbations [[1, z^T], [z, X_j]] >= 0 hold on the
+    hull the same way."""
+
+    def __init__(self, states, inputs, nfree, Fs, Gs, delta, rho, limits, contain, lyapunov="common"):
         import cvxpy as cp
         nb, mb = len(states), len(inputs)
         nf = nb - nfree
-        self.states, self.inputs, self.nfree = states, inputs, nfree
-        self.X1 = cp.Variable((nfree, nfree), symmetric=True)
-        self.Xf = cp.Variable((nf, nf), symmetric=True) if nf else None
-        self.W1 = cp.Variable((mb, nfree))
-        self.eps = cp.Variable(nonneg=True) if delta > 0 else None
+        self.states, self.inputs, self.nfree, self.lyapunov = states, inputs, nfree, lyapunov
+        if delta > 0 and lyapunov != "common":
+            raise DesignError("robust: the norm-bounded remainder (remainder_as='ball') is for one common "
+                              "Lyapunov function (lyapunov='common')")
         self.t = cp.Variable()
-        X = cp.bmat([[self.X1, np.zeros((nfree, nf))], [np.zeros((nf, nfree)), self.Xf]]) if nf else self.X1
-        W = cp.hstack([self.W1, np.zeros((mb, nf))]) if nf else self.W1
-        self.X, self.W = X, W
         t, I = self.t, np.eye(nb)
-        self.base = [self.X1 >> t * np.eye(nfree), self.X1 << MARGIN_CAP * np.eye(nfree), t <= 1.0]
-        if nf:
-            self.base += [self.Xf >> t * np.eye(nf), self.Xf << MARGIN_CAP * np.eye(nf)]
+        self.base = [t <= 1.0]
+        self.eps = cp.Variable(nonneg=True) if delta > 0 else None
+
+        def diagonal(a, b):                 # [[a, 0], [0, b]] between the free and the filter states
+            return cp.bmat([[a, np.zeros((nfree, nf))], [np.zeros((nf, nfree)), b]]) if nf else a
+
+        def bounded(X):
+            return [X >> t * I, X << MARGIN_CAP * I]
+        self.W1 = cp.Variable((mb, nfree))
+        W = cp.hstack([self.W1, np.zeros((mb, nf))]) if nf else self.W1
+        if lyapunov == "common":
+            self.X1 = cp.Variable((nfree, nfree), symmetric=True)
+            self.Xf = cp.Variable((nf, nf), symmetric=True) if nf else None
+            self.base += [self.X1 >> t * np.eye(nfree), self.X1 << MARGIN_CAP * np.eye(nfree)]
+            if nf:
+                self.base += [self.Xf >> t * np.eye(nf), self.Xf << MARGIN_CAP * np.eye(nf)]
+            X = diagonal(self.X1, self.Xf)
+            self.Xs = [X] * len(Fs)
+            self.slack = X                  # G = X: the extended LMI is the common one
+        else:
+            self.G1 = cp.Variable((nfree, nfree))
+            self.Gf = cp.Variable((nf, nf)) if nf else None
+            self.slack = diagonal(self.G1, self.Gf)
+            self.Xs = [cp.Variable((nb, nb), symmetric=True) for _ in Fs]
+            for X in self.Xs:
+                self.base += bounded(X)
+        S = self.slack
         self.pole = []
-        Z = cp.vstack([X, W])
-        for F, G in zip(Fs, Gs):
-            Mj = F @ X + G @ W
-            if delta > 0:
+        for F, G, X in zip(Fs, Gs, self.Xs):
+            Mj = F @ S + G @ W
+            lower = rho * X if lyapunov == "common" else rho * (S + S.T - X)
+            if delta > 0:                   # common X (above): S is X
                 e = self.eps
+                Z = cp.vstack([X, W])
                 L = cp.bmat([[rho * X - e * I, Mj, np.zeros((nb, nb + mb))],
-                             [Mj.T, rho * X, delta * Z.T],
+                             [Mj.T, lower, delta * Z.T],
                              [np.zeros((nb + mb, nb)), delta * Z, e * np.eye(nb + mb)]])
             else:
-                L = cp.bmat([[rho * X, Mj], [Mj.T, rho * X]])
+                L = cp.bmat([[rho * X, Mj], [Mj.T, lower]])
             self.pole.append(sym(L) >> t * np.eye(L.shape[0]))
-        self.limits = [sym(cp.bmat([[np.ones((1, 1)), self.W1[r:r + 1, :]], [self.W1[r:r + 1, :].T, self.X1]]))
-                       >> t * np.eye(nfree + 1) for r in range(mb)] if limits else []
+        if lyapunov == "common":
+            self.limits = [sym(cp.bmat([[np.ones((1, 1)), self.W1[r:r + 1, :]], [self.W1[r:r + 1, :].T, self.X1]]))
+                           >> t * np.eye(nfree + 1) for r in range(mb)] if limits else []
+        else:
+            self.limits = [sym(cp.bmat([[np.ones((1, 1)), W[r:r + 1, :]], [W[r:r + 1, :].T, S + S.T - X]]))
+                           >> t * np.eye(nb + 1) for X in self.Xs for r in range(mb)] if limits else []
         self.contain = [sym(cp.bmat([[np.ones((1, 1)), z[None, :]], [z[:, None], X]])) >> t * np.eye(nb + 1)
-                        for z in contain]
+                        for X in (self.Xs[:1] if lyapunov == "common" else self.Xs) for z in contain]
 
     def solve(self, which=("pole", "limits", "contain"), solver=None):
         import cvxpy as cp
@@ -165,11 +203,22 @@ class _Block:
         cons += self.limits if "limits" in which else []
         cons += self.contain if "contain" in which else []
         problem = cp.Problem(cp.Maximize(self.t), cons)
-        used = solve(problem, solver, options=CLARABEL_1E7,
-                     fallback=lambda: self.t.value is not None and self.t.value >= FEASIBLE_MARGIN)
-        if used is None or self.t.value is None or self.t.value < FEASIBLE_MARGIN:
+        margin_ok = lambda: self.t.value is not None and self.t.value >= FEASIBLE_MARGIN   # noqa: E731
+        if self.lyapunov == "vertex":
+            # Clarabel ends these at optimal_inaccurate with the margin SCS finds too (checked on
+            # Drosophila's blocks); the certificate is checked on the numbers after the solve
+            used = solve(problem, solver, options=CLARABEL_1E7, fallback=False, accept_inaccurate=margin_ok)
+        else:
+            used = solve(problem, solver, options=CLARABEL_1E7, fallback=margin_ok)
+        if used is None or not margin_ok():
             return None
         return used
+
+    def gain(self) -> np.ndarray:
+        """K on the block's free states, v = -K z (after a solve)."""
+        if self.lyapunov == "common":
+            return -self.W1.value @ np.linalg.inv(self.X1.value)
+        return -self.W1.value @ np.linalg.inv(self.G1.value)
 
 
 def _ordered(blk, n, m) -> list[int]:
@@ -178,20 +227,20 @@ def _ordered(blk, n, m) -> list[int]:
     return [j for j in blk.states if j not in lag] + [j for j in blk.states if j in lag]
 
 
-def _block_problem(blk, points, n, m, delta, rho, input_limits, contain):
+def _block_problem(blk, points, n, m, delta, rho, input_limits, contain, lyapunov="common"):
     s, i = _ordered(blk, n, m), blk.inputs
     nfree = sum(1 for j in s if not n <= j < n + m)
     return _Block(s, i, nfree, [F[np.ix_(s, s)] for F, _ in points], [G[np.ix_(s, i)] for _, G in points],
-                  delta, rho, input_limits, [z[s] for z in contain])
+                  delta, rho, input_limits, [z[s] for z in contain], lyapunov)
 
 
 def largest_decay_rate(blk, points, n, m, delta, T, input_limits, contain, solver=None, high=DEFAULT_DECAY_RATE,
-                       relative_tolerance=0.25) -> float:
+                       relative_tolerance=0.25, lyapunov="common") -> float:
     """The largest decay rate [1/s] (to relative_tolerance, at most ``high``) at which the block's
     LMIs are feasible at the points, by bisection; 0 if not even at rho = 1 (DesignError)."""
     def ok(rate):
-        return _block_problem(blk, points, n, m, delta, math.exp(-rate * T), input_limits, contain).solve(
-            solver=solver) is not None
+        return _block_problem(blk, points, n, m, delta, math.exp(-rate * T), input_limits, contain,
+                              lyapunov).solve(solver=solver) is not None
     if ok(high):
         return high
     if not ok(0.0):
@@ -203,19 +252,24 @@ def largest_decay_rate(blk, points, n, m, delta, T, input_limits, contain, solve
     return lo
 
 
-def robust_lmi(points, n, m, blocks, deltas, rho, input_limits, contain, solver=None, label=str):
-    """Solve the block LMIs at the points; (K_s on z, X block-diagonal on z, per-block info)."""
+def robust_lmi(points, n, m, blocks, deltas, rho, input_limits, contain, solver=None, label=str,
+               lyapunov="common"):
+    """Solve the block LMIs at the points; (K_s on z, [X_j on z per point] (block-diagonal over
+    the blocks; the same X at every point for a common Lyapunov function), the slack S on z (X
+    itself for a common one), per-block info)."""
     N = points[0][0].shape[0]
-    K_s, X_full = np.zeros((m, N)), np.zeros((N, N))
+    K_s, S_full = np.zeros((m, N)), np.zeros((N, N))
+    X_full = [np.zeros((N, N)) for _ in points]
+    what = "one Lyapunov function" if lyapunov == "common" else "a Lyapunov function per map (common slack)"
     info = []
     for b, blk in enumerate(blocks):
-        s, i = blk.states, blk.inputs
-        pb = _block_problem(blk, points, n, m, deltas[b], rho, input_limits, contain[b])
+        i = blk.inputs
+        pb = _block_problem(blk, points, n, m, deltas[b], rho, input_limits, contain[b], lyapunov)
         used = pb.solve(solver=solver)
         if used is None:
             if pb.solve(("pole",), solver) is None:
-                raise DesignError(f"robust: the decay rate (|z| < {rho:.4f}) cannot be held with one Lyapunov "
-                                  f"function over the {len(points)} maps and the remainder "
+                raise DesignError(f"robust: the decay rate (|z| < {rho:.4f}) cannot be held with {what} "
+                                  f"over the {len(points)} maps and the remainder "
                                   f"{deltas[b]:.3g} of block {label(blk)}")
             if input_limits and pb.solve(("pole", "limits"), solver) is None:
                 raise DesignError(f"robust: the decay rate (|z| < {rho:.4f}) over the maps cannot be held "
@@ -223,37 +277,45 @@ def robust_lmi(points, n, m, blocks, deltas, rho, input_limits, contain, solver=
             raise DesignError(f"robust: the perturbations cannot be held without saturation over the maps "
                               f"(block {label(blk)})")
         s = pb.states
-        free = s[:pb.nfree]
-        X_full[np.ix_(free, free)] = pb.X1.value
-        if pb.Xf is not None:
-            X_full[np.ix_(s[pb.nfree:], s[pb.nfree:])] = pb.Xf.value
-        K_s[np.ix_(i, free)] = -pb.W1.value @ np.linalg.inv(pb.X1.value)
+        for Xj, X in zip(X_full, pb.Xs):
+            Xj[np.ix_(s, s)] = X.value
+        S_full[np.ix_(s, s)] = pb.slack.value
+        K_s[np.ix_(i, s[:pb.nfree])] = pb.gain()
         info.append({"solver": used, "margin": float(pb.t.value),
                      "eps": float(pb.eps.value) if pb.eps is not None else 0.0})
-    return K_s, X_full, info
+    return K_s, X_full, S_full, info
 
 
-def lmi_eigenvalue(F, G, K_s, X, eps, delta, rho, s, i) -> float:
-    """The least eigenvalue of the block's robust decay LMI at (F, G) for the solved (X, K, eps)."""
-    Xb = X[np.ix_(s, s)]
-    Wb = -K_s[np.ix_(i, s)] @ Xb
+def lmi_eigenvalue(F, G, K_s, X, S, eps, delta, rho, s, i) -> float:
+    """The least eigenvalue of the block's robust decay LMI at (F, G) for the solved (X, S, K, eps)
+    (S = X for a common Lyapunov function: the extended LMI is then the common one)."""
+    Xb, Sb = X[np.ix_(s, s)], S[np.ix_(s, s)]
+    Wb = -K_s[np.ix_(i, s)] @ Sb
     nb, mb = len(s), len(i)
-    Mj = F[np.ix_(s, s)] @ Xb + G[np.ix_(s, i)] @ Wb
+    Mj = F[np.ix_(s, s)] @ Sb + G[np.ix_(s, i)] @ Wb
+    lower = rho * (Sb + Sb.T - Xb)
     if delta > 0:
         Z = np.vstack([Xb, Wb])
         Lm = np.block([[rho * Xb - eps * np.eye(nb), Mj, np.zeros((nb, nb + mb))],
-                       [Mj.T, rho * Xb, delta * Z.T], [np.zeros((nb + mb, nb)), delta * Z, eps * np.eye(nb + mb)]])
+                       [Mj.T, lower, delta * Z.T], [np.zeros((nb + mb, nb)), delta * Z, eps * np.eye(nb + mb)]])
     else:
-        Lm = np.block([[rho * Xb, Mj], [Mj.T, rho * Xb]])
+        Lm = np.block([[rho * Xb, Mj], [Mj.T, lower]])
     return float(np.linalg.eigvalsh(sym(Lm)).min())
+
+
+def contraction(A, X) -> float:
+    """|X^-1/2 A X^1/2|_2: the factor by which the closed loop A (scaled, on z) shrinks
+    V = z^T X^-1 z at most, per period (squared)."""
+    half = sqrtm_psd(X)
+    return float(np.linalg.norm(np.linalg.solve(half, A @ half), 2))
 
 
 def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rate: float | None = None,
                     input_limits: bool = True, perturbations=DEFAULT_PERTURBATIONS, tolerance=None, ranges=None,
                     labels=None, family_info: dict | None = None, solver: str | None = None,
-                    remainder_as: str = "points") -> StateFeedback:
-    """State feedback with one Lyapunov function over the vertex maps (``DiscretePlant``s at one
-    sample time, any delays) and the remainder (module docstring).
+                    remainder_as: str = "points", lyapunov: str = "vertex") -> StateFeedback:
+    """State feedback with a Lyapunov function per vertex map (or one for all) over the vertex
+    maps (``DiscretePlant``s at one sample time, any delays) and the remainder (module docstring).
 
     nominal      the plant whose trim and delay the controller file carries (the plant ``verify``
                  flies by default)
@@ -266,9 +328,17 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     remainder_as "points": the remainder plants are further constraint points (the LMIs hold at
                  every map built, so on their convex hull; their distance to the interpolants is
                  reported); "ball": each block's largest distance is the delta of the norm-bounded
-                 remainder in the LMIs (module docstring)"""
+                 remainder in the LMIs (module docstring)
+    lyapunov     "vertex": X_j per constraint point with a common slack, V = z^T X(a)^-1 z on each
+                 plant a of the hull (``_Block``); "common": one X for every plant, which also holds
+                 when the plant jumps between the maps from one period to the next, and is far more
+                 conservative (for Drosophila's declared box it has no solution, docs/design.md)"""
     if remainder_as not in ("points", "ball"):
         raise DesignError(f"robust: remainder_as = {remainder_as!r}, not 'points' or 'ball'")
+    if lyapunov not in ("vertex", "common"):
+        raise DesignError(f"robust: lyapunov = {lyapunov!r}, not 'vertex' or 'common'")
+    if remainder_as == "ball" and lyapunov != "common":
+        raise DesignError("robust: remainder_as='ball' (Petersen's lemma) needs lyapunov='common'")
     vertices = list(vertices)
     if not vertices:
         raise DesignError("robust: no vertex maps")
@@ -321,26 +391,37 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     lmi_deltas = [0.0] * len(blocks) if remainder_as == "points" else deltas
     largest = None
     if decay_rate is None:
-        largest = [largest_decay_rate(blk, V, n, m, lmi_deltas[b], T, input_limits, contain[b], solver)
-                   for b, blk in enumerate(blocks)]
+        largest = [largest_decay_rate(blk, V, n, m, lmi_deltas[b], T, input_limits, contain[b], solver,
+                                      lyapunov=lyapunov) for b, blk in enumerate(blocks)]
         if min(largest) <= 0:
             b = int(np.argmin(largest))
-            raise DesignError(f"robust: no common Lyapunov function stabilizes the {len(V)} vertex maps of block "
+            what = "common Lyapunov function" if lyapunov == "common" else "Lyapunov function per map"
+            raise DesignError(f"robust: no {what} stabilizes the {len(V)} vertex maps of block "
                               f"{label(blocks[b])}" + (" within the input limits" if input_limits else ""))
         decay_rate = RATE_FRACTION * min(largest)
     rho = math.exp(-decay_rate * T)
     # the vertices, then the remainder plants the solution does not hold at (cutting rounds)
     points, added, rounds = list(V), [], 0
-    half = inv_half = None
+
+    def remainder_margins():
+        """1 - contraction / rho of each remainder plant not added, with X(w) = sum w_j X_j, w its
+        interpolation weights over the vertices: the X of its interpolant on the hull, on whose
+        ellipsoid the commands stay within range and the perturbations inside (both affine in X,
+        held at the vertices); > 0 where the plant decays at the rate in it."""
+        return {k: 1.0 - contraction(F - G @ K_s, sum(a * Xs[j] for j, a in w.items())) / rho
+                for k, ((F, G), w) in enumerate(R) if k not in added}
     while True:
-        K_s, X, info = robust_lmi(points, n, m, blocks, lmi_deltas, rho, input_limits, contain, solver, label)
-        half = sqrtm_psd(X)
-        inv_half = np.linalg.inv(half)
+        K_s, Xs, S, info = robust_lmi(points, n, m, blocks, lmi_deltas, rho, input_limits, contain, solver, label,
+                                      lyapunov)
         if remainder_as != "points" or rounds == CUTTING_ROUNDS:
             break
-        ranked = sorted(((float(np.linalg.norm(inv_half @ (F - G @ K_s) @ half, 2)), k)
-                         for k, ((F, G), _) in enumerate(R) if k not in added), reverse=True)
-        violators = [k for c, k in ranked[:4] if c >= rho * (1 - 1e-6)]
+        if lyapunov == "common":
+            half = sqrtm_psd(Xs[0])
+            ranked = sorted(((float(np.linalg.norm(np.linalg.solve(half, (F - G @ K_s) @ half), 2)), k)
+                             for k, ((F, G), _) in enumerate(R) if k not in added), reverse=True)
+            violators = [k for c, k in ranked[:4] if c >= rho * (1 - 1e-6)]
+        else:                       # at the interpolant's X(w) = sum w_j X_j over the vertices
+            violators = [k for c, k in sorted((c, k) for k, c in remainder_margins().items())[:4] if c <= 0]
         if not violators:
             break
         added += violators
@@ -348,23 +429,33 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
         rounds += 1
 
     # the certificate, on the numbers
-    lmi_min = min(lmi_eigenvalue(F, G, K_s, X, info[b]["eps"], lmi_deltas[b], rho, blk.states, blk.inputs)
-                  for F, G in points for b, blk in enumerate(blocks))
+    lmi_min = min(lmi_eigenvalue(F, G, K_s, X, S, info[b]["eps"], lmi_deltas[b], rho, blk.states, blk.inputs)
+                  for (F, G), X in zip(points, Xs) for b, blk in enumerate(blocks))
+    lmi_full = min(lmi_eigenvalue(F, G, K_s, X, S, 0.0, 0.0, rho, list(range(N)), list(range(m)))
+                   for (F, G), X in zip(points, Xs)) if remainder_as == "points" else None
 
-    def contraction(F, G):
+    def at(F, G, X):                # (contraction in X, spectral radius) of the closed loop
         A = F - G @ K_s
-        return float(np.linalg.norm(inv_half @ A @ half, 2)), float(np.max(np.abs(np.linalg.eigvals(A))))
-    at_vertices = [contraction(F, G) for F, G in V]
-    at_remainder = [contraction(F, G) for (F, G), _ in R]
+        return contraction(A, X), float(np.max(np.abs(np.linalg.eigvals(A))))
+    at_points = [at(F, G, X) for (F, G), X in zip(points, Xs)]
+    at_vertices = at_points[:len(V)]
+    if lyapunov == "common":
+        at_remainder = [at(F, G, Xs[0]) for (F, G), _ in R]
+    else:                           # the added plants at their own X, the others at their interpolant's
+        own = {k: at_points[len(V) + j] for j, k in enumerate(added)}
+        at_remainder = [own[k] if k in own else at(F, G, sum(a * Xs[j] for j, a in w.items()))
+                        for k, ((F, G), w) in enumerate(R)]
     vertex_contraction = max(c for c, _ in at_vertices)
     vertex_radius = max(r for _, r in at_vertices)
     lag = list(range(n, n + m))
     failures = []
     if lmi_min <= 0:
-        failures.append(f"LMI min eigenvalue {lmi_min:.2e} at a vertex")
-    if vertex_contraction >= rho or vertex_radius >= rho:
-        failures.append(f"at the vertices (full model) contraction {vertex_contraction:.5f}, spectral radius "
-                        f"{vertex_radius:.5f} against rho {rho:.5f}")
+        failures.append(f"LMI min eigenvalue {lmi_min:.2e} at a constraint point")
+    if lmi_full is not None and lmi_full <= 0:
+        failures.append(f"LMI min eigenvalue on the full model {lmi_full:.2e} at a constraint point")
+    if max(max(c, r) for c, r in at_points) >= rho:
+        failures.append(f"at the constraint points (full model) contraction {max(c for c, _ in at_points):.5f}, "
+                        f"spectral radius {max(r for _, r in at_points):.5f} against rho {rho:.5f}")
     if remainder_as == "points" and at_remainder and max(max(c, r) for c, r in at_remainder) >= rho:
         failures.append(f"at the remainder plants (full model) contraction {max(c for c, _ in at_remainder):.5f} "
                         f"against rho {rho:.5f} after {rounds} rounds of added plants")
@@ -372,10 +463,11 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
         failures.append("the gain reads the command filter's state")
     peak, contained = None, []
     if input_limits:
-        peak = float(max(np.sqrt(K_s[r] @ X @ K_s[r]) for r in range(m)))
-        for b, blk in enumerate(blocks):
-            Xb = X[np.ix_(blk.states, blk.states)]
-            contained += [float(z[blk.states] @ np.linalg.solve(Xb, z[blk.states])) for z in contain[b]]
+        peak = float(max(np.sqrt(K_s[r] @ X @ K_s[r]) for r in range(m) for X in Xs))
+        for X in (Xs[:1] if lyapunov == "common" else Xs):
+            for b, blk in enumerate(blocks):
+                Xb = X[np.ix_(blk.states, blk.states)]
+                contained += [float(z[blk.states] @ np.linalg.solve(Xb, z[blk.states])) for z in contain[b]]
         if peak > 1 + 1e-6:
             failures.append(f"peak command over the ellipsoid {peak:.4f} of its range")
         if any(c > 1 + 1e-6 for c in contained):
@@ -392,11 +484,33 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
         F_int[i * m:(i + 1) * m, (i + 1) * m:(i + 2) * m] = np.eye(m)
     if L:
         G_int[(L - 1) * m:] = np.eye(m)
-    S_full = np.concatenate([x_scale, v_scale, np.tile(v_scale, L)])
-    P_si = np.diag(1 / S_full) @ np.linalg.inv(X) @ np.diag(1 / S_full)
+    si = np.diag(1 / np.concatenate([x_scale, v_scale, np.tile(v_scale, L)]))
+    P_si = [si @ np.linalg.inv(X) @ si for X in (Xs[:1] if lyapunov == "common" else Xs)]
     labels = list(labels) if labels is not None else [f"vertex {j}" for j in range(len(V))]
+    point_labels = [*labels, *(f"remainder plant {k}" for k in added)]
+    if lyapunov == "common":
+        lyapunov_fields = {"lyapunov_matrix": P_si[0].tolist()}
+        proved = ("the decay rate with the common Lyapunov function V at every map of the family, on the full "
+                  "model (the contraction |P^1/2 (F - G K) P^-1/2| < rho checked on the numbers at the vertices and "
+                  "the remainder plants), hence on their convex hull (the contraction is convex in the map); per "
+                  "block by the LMIs at the constraint points" + (", enlarged by the remainder ball (Petersen's "
+                                                                  "lemma)" if remainder_as == "ball" else ""))
+    else:
+        lyapunov_fields = {"lyapunov_matrices": [P.tolist() for P in P_si], "lyapunov_points": point_labels}
+        proved = ("the decay rate on the convex hull of the constraint points (the vertices and the added remainder "
+                  "plants), each plant of it with a Lyapunov function V = z^T P(a) z of its own (P(a)^-1 = sum a_j "
+                  "P_j^-1): the extended LMIs with a common slack, affine in the map, checked on the numbers on the "
+                  "full model at every constraint point" + (", and on that plant's invariant ellipsoid every "
+                                                            "command within its range and the perturbations "
+                                                            "contained" if input_limits else "")
+                  + "; every other remainder plant decays at the rate in the ellipsoid of its interpolant's "
+                  "P(w) (w its weights over the vertices; the contraction checked on the numbers), on which the "
+                  "commands stay within their ranges and the perturbations inside: at that plant alone, not "
+                  "between it and the hull")
     certificate = {
-        "closed_loop": "contraction of the common Lyapunov function at every vertex (full model)",
+        "closed_loop": ("contraction of the common Lyapunov function" if lyapunov == "common" else
+                        "the parameter-dependent Lyapunov function's LMIs") + " at every constraint point (full model)",
+        "lyapunov": lyapunov, "lmi_min_eigenvalue_full_model": lmi_full,
         "largest_decay_rate_per_block": largest, "constraint_points": len(points),
         "added_remainder_plants": [int(k) for k in added], "cutting_rounds": rounds,
         "value": vertex_contraction, "required_radius": rho, "decay_rate": decay_rate,
@@ -413,13 +527,9 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
         "remainder_max_spectral_radius": max((r for _, r in at_remainder), default=None),
         "input_limits": input_limits, "peak_command_over_ellipsoid": peak,
         "contained_perturbations": [dict(p) for p in perturbations] if input_limits else [],
-        "lyapunov_state": names, "lyapunov_matrix": P_si.tolist(),
+        "lyapunov_state": names, **lyapunov_fields,
         "lyapunov_units": "V = z^T P z with z in SI: body states, lag and commands in the virtual controls' rad",
-        "proved": "the decay rate with the common Lyapunov function V at every map of the family, on the full "
-                  "model (the contraction |P^1/2 (F - G K) P^-1/2| < rho checked on the numbers at the vertices and "
-                  "the remainder plants), hence on their convex hull (the contraction is convex in the map); per "
-                  "block by the LMIs at the constraint points" + (", enlarged by the remainder ball (Petersen's "
-                                                                  "lemma)" if remainder_as == "ball" else ""),
+        "proved": proved,
         "measured": "that the declared box lies in that hull: the vertices span the dominant parameters and the "
                     "delay nodes only; the other parameters are covered by the remainder plants (their one-at-a-time "
                     "ends and drawn plants) as far as they reach, not for the whole box; the maps are "

@@ -346,6 +346,33 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
+def _robust_maps_claims(cert, blocks) -> list[str]:
+    """The PROVED and MEASURED lines of the robust design on the maps."""
+    limits = (f"; peak command over the invariant ellipsoid {cert['peak_command_over_ellipsoid']:.3f} of its range"
+              if cert["input_limits"] else "")
+    worst = (f"worst contraction {cert['vertex_max_contraction']:.4f}, worst spectral radius "
+             f"{cert['vertex_max_spectral_radius']:.4f}, LMI margin {cert['lmi_min_eigenvalue']:.2e}")
+    if cert.get("lyapunov") == "vertex":
+        others = cert["remainder_plants"] - len(cert["added_remainder_plants"])
+        return [f"# PROVED (LMIs, checked on the numbers): decay rate {cert['decay_rate']:g}/s (|z| < "
+                f"{cert['required_radius']:.4f}) on the convex hull of the {cert['constraint_points']} constraint maps "
+                f"({cert['vertices']} vertices, {len(cert['added_remainder_plants'])} remainder plants added), each "
+                f"plant of it with a Lyapunov function of its own (one per map, a common slack): {worst}" + limits,
+                f"# PROVED at each plant alone: the other {others} remainder plants decay at the rate in their "
+                "interpolant's ellipsoid"
+                + (f" (worst contraction {cert['remainder_max_contraction']:.4f})"
+                   if cert.get("remainder_max_contraction") is not None else ""),
+                f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks}"]
+    return [f"# PROVED (LMIs, checked on the numbers): decay rate {cert['decay_rate']:g}/s (|z| < "
+            f"{cert['required_radius']:.4f}) with one Lyapunov function on the convex hull of the "
+            f"{cert['vertices']} vertex" + (f" and {cert['remainder_plants']} remainder" if cert["remainder_as"] ==
+                                            "points" else "") + " maps"
+            + ("" if cert["remainder_as"] == "points" else " enlarged by the remainder ball") + ": " + worst + limits,
+            f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks}"
+            + (f"; worst contraction at them {cert['remainder_max_contraction']:.4f}"
+               if cert.get("remainder_max_contraction") is not None else "; no remainder plants")]
+
+
 def _robust_lines(cert) -> list[str]:
     if "vertices" in cert and "family" in cert:       # the polytope of one-wingbeat maps
         fam = cert["family"]
@@ -359,18 +386,7 @@ def _robust_lines(cert) -> list[str]:
                                         "the norm-bounded remainder"),
                 "# ranking (spectral norm of the scaled map's change over each range): " + ", ".join(
                     f"{r['name']} {r['effect']:.3g}" for r in fam["ranking"]),
-                f"# PROVED (LMIs, checked on the numbers): decay rate {cert['decay_rate']:g}/s (|z| < "
-                f"{cert['required_radius']:.4f}) with one Lyapunov function on the convex hull of the "
-                f"{cert['vertices']} vertex" + (f" and {cert['remainder_plants']} remainder" if cert["remainder_as"] ==
-                                                "points" else "") + " maps"
-                + ("" if cert["remainder_as"] == "points" else " enlarged by the remainder ball")
-                + f": worst contraction {cert['vertex_max_contraction']:.4f}, worst spectral radius "
-                f"{cert['vertex_max_spectral_radius']:.4f}, LMI margin {cert['lmi_min_eigenvalue']:.2e}"
-                + (f"; peak command over the invariant ellipsoid {cert['peak_command_over_ellipsoid']:.3f} of its range"
-                   if cert["input_limits"] else ""),
-                f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks}"
-                + (f"; worst contraction at them {cert['remainder_max_contraction']:.4f}"
-                   if cert.get("remainder_max_contraction") is not None else "; no remainder plants"),
+                *_robust_maps_claims(cert, blocks),
                 "# SAMPLED only: large perturbations, saturation, the trim offsets between plants, the rest of the "
                 "declared box -- `hoverfmu campaign`"]
     s = cert["sample"]
@@ -420,7 +436,8 @@ def cmd_design(args) -> int:
         raise ValueError("--model sampled: a continuous design needs the continuous averaged model (--model averaged)")
     maps_options = {"--dominant": args.dominant, "--delay-range": args.delay_range,
                      "--remainder-samples": args.remainder_samples, "--remainder": args.remainder,
-                     "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
+                     "--seed": args.seed, "--no-input-limits": args.no_input_limits or None,
+                     "--lyapunov": args.lyapunov}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
     if args.bound != "narrow" and (args.method not in ("hinf", "hinfsyn", "peak", "robust") or args.disturbance_fraction
@@ -450,7 +467,8 @@ def cmd_design(args) -> int:
         ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
                                remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
                                input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
-                               family_info=fam.summary(), remainder_as=args.remainder or "points")
+                               family_info=fam.summary(), remainder_as=args.remainder or "points",
+                               lyapunov=args.lyapunov or "vertex")
     elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")
@@ -918,6 +936,10 @@ def make_parser() -> argparse.ArgumentParser:
                    help="robust (sampled): the remainder plants as further constraint points (default) or as a "
                         "norm-bounded ball around the polytope")
     d.add_argument("--seed", type=int, default=None, help="robust (sampled): seed of the drawn remainder plants")
+    d.add_argument("--lyapunov", choices=("vertex", "common"), default=None,
+                   help="robust (sampled): a Lyapunov function per vertex map with a common slack (default; each "
+                        "plant of the polytope has its own) or one for every plant (far more conservative: for "
+                        "Drosophila's declared box it has no solution)")
     d.add_argument("--no-input-limits", action="store_true",
                    help="robust (sampled): do not hold the commands within their ranges (default: held on an "
                         "invariant ellipsoid holding 20 deg of pitch, roll and yaw, as lmi)")

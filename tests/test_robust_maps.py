@@ -3,8 +3,10 @@ at several delays (pyfmu.polytope, design.robust_maps), against an independent o
 at a vertex built here from the FMU (pyfmu.sampled directly, the vertex's inertias computed
 here from the species), the closed loop of the delivered controller file assembled here in SI
 from the map and the controller's own law (its linear form), and the Lyapunov inequality
-A^T P A < rho^2 P checked with the certificate's P.  A design that ignores the delay range
-fails that check at the long delay.  Few vertices (one parameter, three delays) keep it short."""
+A^T P A < rho^2 P checked with the certificate's P at each vertex (a P per vertex map: the
+default, parameter-dependent Lyapunov function), and at convex combinations of the independently
+built closed loops with P(a)^-1 = sum a_j P_j^-1.  A design that ignores the delay range fails
+that check at the long delay.  Few vertices (one parameter, two delays) keep it short."""
 import dataclasses
 import math
 
@@ -34,11 +36,11 @@ def family():
                       delay_range=DELAYS)
 
 
-def _design(fam, vertices, rate=None):
+def _design(fam, vertices, rate=None, lyapunov="vertex"):
     return robust_polytope([v.plant for v in vertices], nominal=fam.nominal.plant,
                            remainder=[(r.plant, r.weights) for r in fam.remainder] if vertices is fam.vertices else (),
                            decay_rate=rate, input_limits=True, labels=[v.label for v in vertices],
-                           family_info=fam.summary())
+                           family_info=fam.summary(), lyapunov=lyapunov)
 
 
 @pytest.fixture(scope="module")
@@ -49,8 +51,9 @@ def controller(family):
 @pytest.fixture(scope="module")
 def short_delay_controller(family):
     """The same design at the same decay rate with only the nominal delay's vertices: it
-    ignores the delay range."""
-    return _design(family, [v for v in family.vertices if v.delay == family.nominal.delay], RATE)
+    ignores the delay range.  With one common Lyapunov function, whose P the check at the long
+    delay can use (a map that is not a vertex has no P of its own)."""
+    return _design(family, [v for v in family.vertices if v.delay == family.nominal.delay], RATE, "common")
 
 
 def vertex_plant(values: dict, delay: float) -> DiscretePlant:
@@ -116,14 +119,25 @@ def closed_loop(controller, plant: DiscretePlant) -> tuple[np.ndarray, list[str]
     return A, names
 
 
-def lyapunov_check(controller, plant) -> tuple[float, float]:
-    """(least eigenvalue of rho^2 P - A^T P A, spectral radius / rho) on the closed loop, P the
-    certificate's, put on the closed loop's state by name (a state it does not name counts
-    zero: V does not see it)."""
+def certificate_P(controller, weights: dict | None = None) -> np.ndarray:
+    """The certificate's P on its own state: the common one, or for a P per vertex map the P(a)
+    of the convex combination weights {vertex label: a_j}, P(a)^-1 = sum a_j P_j^-1."""
+    cert = controller.certificate
+    if "lyapunov_matrix" in cert:
+        return np.array(cert["lyapunov_matrix"])
+    P = {label: np.array(M) for label, M in zip(cert["lyapunov_points"], cert["lyapunov_matrices"])}
+    return np.linalg.inv(sum(a * np.linalg.inv(P[label]) for label, a in weights.items()))
+
+
+def lyapunov_check(controller, plant, weights: dict | None = None, A=None) -> tuple[float, float]:
+    """(least eigenvalue of rho^2 P - A^T P A, spectral radius / rho) on the closed loop (of the
+    plant, unless A is given), P the certificate's (``certificate_P``), put on the closed loop's
+    state by name (a state it does not name counts zero: V does not see it)."""
     cert = controller.certificate
     rho = cert["required_radius"]
-    A, names = closed_loop(controller, plant)
-    P_cert, where = np.array(cert["lyapunov_matrix"]), {s: i for i, s in enumerate(cert["lyapunov_state"])}
+    A_plant, names = closed_loop(controller, plant)
+    A = A_plant if A is None else A
+    P_cert, where = certificate_P(controller, weights), {s: i for i, s in enumerate(cert["lyapunov_state"])}
     P = np.zeros((len(names), len(names)))
     idx = [(i, where[s]) for i, s in enumerate(names) if s in where]
     rows, cols = zip(*idx)
@@ -186,10 +200,36 @@ def test_certificate_holds_at_every_vertex_built_independently(family, controlle
         value = v.values[PARAMETER]
         assert value in (lo, hi)
         seen.add((value, v.delay))
-        least, radius = lyapunov_check(controller, vertex_plant({PARAMETER: value}, v.delay))
+        least, radius = lyapunov_check(controller, vertex_plant({PARAMETER: value}, v.delay), {v.label: 1.0})
         assert least > 0 and radius < 1, (v.label, least, radius)
     assert len(seen) == 4
     assert controller.n_internal == 2 * len(VIRTUAL)
+
+
+def test_certificate_holds_on_the_hull_of_the_vertices_built_independently(family, controller):
+    """The parameter-dependent Lyapunov function: at convex combinations a of the four vertices'
+    closed loops (built here from the FMU; one delay layout, so they live on one state and the
+    closed loop is affine in the map), rho^2 P(a) - A(a)^T P(a) A(a) > 0 with P(a)^-1 =
+    sum a_j P_j^-1, the P_j the certificate's."""
+    assert controller.certificate["lyapunov"] == "vertex"
+    loops = {v.label: closed_loop(controller, vertex_plant({PARAMETER: v.values[PARAMETER]}, v.delay))[0]
+             for v in family.vertices}
+    plant = vertex_plant({}, family.nominal.delay)
+    rng = np.random.default_rng(5)
+    for a in [np.full(4, 0.25), *rng.dirichlet(np.ones(4), 12), *np.eye(4)[:, ::-1] * 0.9 + 0.025]:
+        weights = dict(zip(loops, a))
+        A = sum(w * loops[label] for label, w in weights.items())
+        least, radius = lyapunov_check(controller, plant, weights, A)
+        assert least > 0 and radius < 1, (a, least, radius)
+
+
+def test_contraction_by_hand():
+    """|X^-1/2 A X^1/2|: A = [[0, c], [0, 0]] in X = diag(1, s^2) shrinks V by c s per period,
+    whatever X is for A = a I."""
+    from design.robust_maps import contraction
+    assert contraction(np.array([[0.0, 0.6], [0.0, 0.0]]), np.diag([1.0, 0.25])) == pytest.approx(0.3, rel=1e-12)
+    X = np.array([[2.0, 0.3], [0.3, 0.5]])
+    assert contraction(0.7 * np.eye(2), X) == pytest.approx(0.7, rel=1e-12)
 
 
 def test_a_design_that_ignores_the_delay_range_fails_at_the_long_delay(family, short_delay_controller):
@@ -233,7 +273,7 @@ def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
     assert seen["family"]["dominant"] == 2 and seen["family"]["delay_range"] == [0.005, 0.009]
     assert seen["family"]["remainder_samples"] == 3 and seen["family"]["nominal_delay"] == 5e-3
     assert seen["design"][0] == len(family.vertices) and seen["design"][1]["decay_rate"] == 2.0
-    assert seen["design"][1]["input_limits"] is True
+    assert seen["design"][1]["input_limits"] is True and seen["design"][1]["lyapunov"] == "vertex"
     assert "# PROVED" in text and "# MEASURED, not proved" in text and "# SAMPLED only" in text
     assert PARAMETER in text
 

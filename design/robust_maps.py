@@ -1,5 +1,6 @@
 """Robust state feedback over a polytope of one-period maps with a norm-bounded remainder, at
-several sensing-to-wing delays: one gain and one Lyapunov function for every plant of the family.
+several sensing-to-wing delays: one gain for every plant of the family, and a Lyapunov function
+per vertex map (by default) or one for all.
 
 The plants are given as their sampled maps (``design.plant.DiscretePlant``; for the flapping
 FMU ``pyfmu.polytope.map_family`` builds them at the vertices of the declared parameter box and
@@ -37,6 +38,17 @@ uncertainty.  Instead the design is solved at the vertices, every remainder plan
 and those where V does not decay fast enough are added as constraint points (up to
 CUTTING_ROUNDS rounds, as ``design.robust`` adds sampled deltas).  The decay rate, unless
 given, is RATE_FRACTION of the largest at which the vertex LMIs hold (bisection per block).
+
+A Lyapunov function per vertex (``lyapunov="vertex"``, the default; ``_Block``): X_j at each
+point and a common slack G in place of X in M_j = F_j G + G_j L (de Oliveira, Bernussou &
+Geromel 1999, Systems & Control Letters 37:261-265), K = -L G^-1.  Affine in (F_j, G_j, X_j), the
+LMIs hold on the convex hull with X(a) = sum a_j X_j: each plant of the hull that does not change
+with time (the parameters and the delay are constants of a plant) decays at the rate in its own
+ellipsoid, where its commands stay within their ranges and the perturbations are inside.  Far
+less conservative than one X: for Drosophila's default vertices the longitudinal block, which has
+no common Lyapunov function at all within the input limits, holds 8/s (docs/design.md).  The
+remainder plants are checked in the ellipsoid of their interpolant's X(w) and added as points
+where they do not decay at the rate in it.
 
 What is proved and what is measured.  Proved (checked on the numbers after the solve, on the
 full model with the entries that couple the blocks): V decays at the rate at every map of the

@@ -919,7 +919,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --integral: the integral time T_i [s] of the Bryson scaling (default 0.1)")
     d.add_argument("--decay-rate", type=positive_float, default=None, metavar="PER_SECOND",
                    help="lmi, robust: minimum decay rate of every mode [1/s], > 0 (default 20; robust on the sampled "
-                        "maps: 0.9 of the largest one Lyapunov function holds at the vertices, by bisection; lqr "
+                        "maps: 0.9 of the largest its LMIs hold at the vertices, by bisection; lqr "
                         "--delay-range: every map's spectral radius below exp(-rate T), default 8)")
     d.add_argument("--dominant", type=int, default=None, metavar="K",
                    help="robust (sampled): the vertices are the ends of the K parameters of the declared box that "

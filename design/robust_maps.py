@@ -46,7 +46,7 @@ LMIs hold on the convex hull with X(a) = sum a_j X_j: each plant of the hull tha
 with time (the parameters and the delay are constants of a plant) decays at the rate in its own
 ellipsoid, where its commands stay within their ranges and the perturbations are inside.  Far
 less conservative than one X: for Drosophila's default vertices the longitudinal block, which has
-no common Lyapunov function at all within the input limits, holds 8/s (docs/design.md).  The
+no common Lyapunov function at all within the input limits, holds 12.5/s (docs/design.md).  The
 remainder plants are checked in the ellipsoid of their interpolant's X(w) and added as points
 where they do not decay at the rate in it.
 

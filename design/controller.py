@@ -99,11 +99,19 @@ class StateFeedback(_ControllerFile):
     sampling_phase: float = 0.0             # wingbeat phase of the samples, fraction of the wingbeat
     # {FMU input: (low, high)} every command is clipped to; None: the FMU's kinematic limits
     input_limits: dict | None = None
+    # len(w) x len(inputs): w[k+1] += anti_windup (u_applied - u_commanded), the commands as
+    # clipped to input_limits minus as asked for (``design.antiwindup``); None: none
+    anti_windup: np.ndarray | None = None
 
     def __post_init__(self):
         self._common_post_init()
         if self.H_internal is None:
             self.H_internal = np.zeros((self.F_internal.shape[0], len(self.states)))
+        if self.anti_windup is not None:
+            self.anti_windup = np.asarray(self.anti_windup, float)
+            if self.anti_windup.shape != (self.n_internal, len(self.inputs)):
+                raise ControllerError(f"anti_windup has shape {self.anti_windup.shape}, expected "
+                                      f"{(self.n_internal, len(self.inputs))}")
         if self.virtual_limits is not None:
             self.virtual_limits = np.asarray(self.virtual_limits, float)
             if self.virtual_limits.shape != (len(self.virtual),) or not np.all(self.virtual_limits > 0):
@@ -125,9 +133,12 @@ class StateFeedback(_ControllerFile):
         return v, self.F_internal @ w + self.G_internal @ v + self.H_internal @ x_dev
 
     def conditioned(self, w_next: np.ndarray, u_commanded, u_applied) -> np.ndarray:
-        """w[k+1] after the commands were clipped: unchanged (the internal states follow v as
-        the controller computed it, the model its design was certified on)."""
-        return w_next
+        """w[k+1] after the commands were clipped: w_next + anti_windup (u_applied - u_commanded);
+        without anti_windup unchanged (the internal states follow v as the controller computed
+        it)."""
+        if self.anti_windup is None:
+            return w_next
+        return w_next + self.anti_windup @ (np.asarray(u_applied) - np.asarray(u_commanded))
 
     def linear_form(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D): w[k+1] = A w + B x_dev, v = C w + D x_dev (the law with v substituted)."""
@@ -143,6 +154,7 @@ class StateFeedback(_ControllerFile):
                 "H_internal": self.H_internal.tolist(),
                 "K": (self.mixer @ self.K[:, :n]).tolist(),
                 "virtual_limits": None if self.virtual_limits is None else self.virtual_limits.tolist(),
+                **({} if self.anti_windup is None else {"anti_windup": self.anti_windup.tolist()}),
                 "certificate": self.certificate}
 
     @classmethod
@@ -164,7 +176,9 @@ class StateFeedback(_ControllerFile):
             if limits.shape != (m,):
                 raise ControllerError(f"{origin}: field 'virtual_limits' must be {m} positive numbers [rad], "
                                       "one per virtual input, or null")
-        return cls(K=np.hstack([Kv, Kw]), F_internal=Fw, G_internal=Gw, H_internal=Hw, virtual_limits=limits, **common)
+        aw = _matrix(d, "anti_windup", (nw, len(common["inputs"])), origin) if "anti_windup" in d else None
+        return cls(K=np.hstack([Kv, Kw]), F_internal=Fw, G_internal=Gw, H_internal=Hw, virtual_limits=limits,
+                   anti_windup=aw, **common)
 
 
 def _json_limit(x: float):

@@ -4,7 +4,7 @@ Both kinds of controller file become one discrete law on the deviation e = y - r
     v = C w + D e (each v_i within +-virtual_limit_i),   u_ask = trim + mixer v,
     u = u_ask clipped to the input limits,               w_next = A w + B e + G v + AW (u - u_ask)
 State feedback: C = -K_internal, D = -K_virtual, A = F_internal, B = H_internal, G = G_internal,
-AW = 0.  Output feedback: C = Cc, D = Dc, A = Ac, B = Bc, G = 0, AW = anti_windup (or 0), no
+AW = anti_windup (or 0).  Output feedback: C = Cc, D = Dc, A = Ac, B = Bc, G = 0, AW = anti_windup (or 0), no
 virtual limits.  ``law_arrays`` gives these arrays (SI), checked against the C law's maximum
 dimensions (``MAX_DIMENSIONS``).
 """
@@ -38,7 +38,7 @@ def law_arrays(controller: StateFeedback | OutputFeedback) -> dict:
     if isinstance(controller, StateFeedback):
         Kx, Kw = controller.K[:, :ns], controller.K[:, ns:]
         A, B, C, D, G = controller.F_internal, controller.H_internal, -Kw, -Kx, controller.G_internal
-        AW = np.zeros((nw, nu))
+        AW = np.zeros((nw, nu)) if controller.anti_windup is None else controller.anti_windup
         vlim = (np.full(nv, math.inf) if controller.virtual_limits is None
                 else np.asarray(controller.virtual_limits, float))
     else:

@@ -76,6 +76,17 @@ def test_state_feedback_commands_equal_python(dll, sampled_lqr):
     assert check_commands(dll, sampled_lqr, 3.0, rng) > 0     # large deviations: the limits act
 
 
+def test_state_feedback_with_anti_windup_commands_equal_python(dll, sampled_lqr):
+    """The state-feedback file's anti_windup (design.antiwindup: the command model fed the
+    applied commands) is applied by the C law as by design.controller, clipped samples included."""
+    from design.antiwindup import with_anti_windup
+    ctrl = with_anti_windup(copy.deepcopy(sampled_lqr))
+    assert np.any(ctrl.anti_windup != 0)
+    rng = np.random.default_rng(3)
+    check_commands(dll, ctrl, 0.01, rng)
+    assert check_commands(dll, ctrl, 3.0, rng) > 0
+
+
 def test_output_feedback_commands_equal_python(dll, sampled_lqr):
     """A random output-feedback law on four measured states with anti-windup and a mixer."""
     rng = np.random.default_rng(2)

@@ -516,12 +516,15 @@ def disturbance_bound(species="drosophila", fraction: float | None = None, bound
 
 
 @lru_cache(maxsize=16)
-def _sampled(species_key: str, sample_time: float | None, delay: float) -> dict:
+def _sampled(species_key: str, sample_time: float | None, delay: float, phase: float = 0.0) -> dict:
     a = analysis(species_key)
     sp = a.species
     tr = sampled.sampled_trim(a.fmu, a.trim.inputs, sp.wing_length)
-    lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, sample_time, delay)
+    lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, sample_time, delay,
+                                      phase=phase)
     out = lm.to_dict()
+    if phase:
+        out["sampling_phase"] = float(phase)
     T = lm.sample_time
     mu = np.linalg.eigvals(np.asarray(out["Phi"]))
     f = a.trim.inputs["frequency"]
@@ -546,10 +549,11 @@ def _sampled(species_key: str, sample_time: float | None, delay: float) -> dict:
     return out
 
 
-def sampled_report(species="drosophila", sample_time: float | None = None, delay: float = 5e-3) -> dict:
+def sampled_report(species="drosophila", sample_time: float | None = None, delay: float = 5e-3,
+                   phase: float = 0.0) -> dict:
     """The hover sampled once per wingbeat (``pyfmu.sampled``): the trim on the flapping orbit
     (amplitude and offset with the body back where it started after each wingbeat) beside the
     averaged trim and the drift of the orbit there, and the one-period map linearized at it for
     a controller at ``sample_time`` (default one wingbeat) with ``delay`` [s] -- the fields of
     ``design.plant.DiscretePlant`` -- with the map's multipliers and exponents ln(mu)/T."""
-    return _sampled(str(species), None if sample_time is None else float(sample_time), float(delay))
+    return _sampled(str(species), None if sample_time is None else float(sample_time), float(delay), float(phase))

@@ -8,6 +8,8 @@ eigenvalues of the averaged linear model (averaging theory: equal to leading ord
 """
 from __future__ import annotations
 
+import math
+
 import dataclasses
 import functools
 from dataclasses import dataclass
@@ -52,10 +54,11 @@ class WingbeatMap:
         self._fmu.instantiate()
         self.runs = 0
 
-    def advance(self, x, f, a, b, split: float, d, duration: float):
-        """(body states, filter states) after ``duration`` seconds from phase 0: body x
-        (BODY_STATES), filter f and commands a then b (KINEMATIC, absolute values), a until
-        ``split`` seconds, the disturbance d (DISTURBANCES) held."""
+    def advance(self, x, f, a, b, split: float, d, duration: float, phase: float = 0.0):
+        """(body states, filter states) after ``duration`` seconds from wingbeat phase ``phase``
+        (a fraction of the wingbeat, default 0): body x (BODY_STATES), filter f and commands a
+        then b (KINEMATIC, absolute values), a until ``split`` seconds, the disturbance d
+        (DISTURBANCES) held."""
         if not 0.0 <= split <= duration:
             raise MapError(f"split = {split} s must be within [0, duration = {duration} s]")
         fmu, vr = self._fmu, self.vr
@@ -65,7 +68,10 @@ class WingbeatMap:
         for name, value in self.parameters.items():
             set_value(fmu, self.md, name, value)
         fmu.setInteger([vr["steps_per_wingbeat"]], [self.steps])
-        start = {**self.inputs, **dict(zip(KINEMATIC, f)), **operating_point(dict(zip(BODY_STATES, x)))}
+        body = dict(zip(BODY_STATES, x))
+        if phase:
+            body["wing_phase"] = 2 * math.pi * phase
+        start = {**self.inputs, **dict(zip(KINEMATIC, f)), **operating_point(body)}
         fmu.setReal([vr[n] for n in start], [float(v) for v in start.values()])
         fmu.exitInitializationMode()          # the command filter starts at f
         fmu.setReal([vr[n] for n in DISTURBANCES], [float(v) for v in d])

@@ -149,12 +149,16 @@ class SampledLinearModel:
 
 def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float, mass: float, gravity: float,
                          sample_time: float | None = None, delay: float = 0.0, *, steps_per_wingbeat: int = 512,
-                         parameters: Mapping[str, float] | None = None) -> SampledLinearModel:
+                         parameters: Mapping[str, float] | None = None, phase: float = 0.0) -> SampledLinearModel:
     """P linearized at ``trim`` by central differences of FMU runs.
 
     sample_time  [s], an integer number of wingbeats (default one: 1/frequency)
     delay        [s], the controller's sensing-plus-actuation delay
-    wing_length, mass, gravity  [m, kg, m/s2]: the scales of the steps"""
+    wing_length, mass, gravity  [m, kg, m/s2]: the scales of the steps
+    phase        the wingbeat phase of the samples (a fraction of the wingbeat, default 0): the
+                 map from the orbit's state at that phase (the phase-0 orbit state flown
+                 phase x 1/frequency at the trim commands) over one period, the commands
+                 laid out after the samples as at phase 0"""
     freq = trim.inputs["frequency"]
     T = 1 / freq if sample_time is None else float(sample_time)
     beats = T * freq
@@ -168,11 +172,15 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
     split = T - m if l else 0.0              # u[k-l] holds over [0, split), u[k-l+1] after it
     filter_tau = {v.name: v.start for v in model_description(fmu).modelVariables}["command_time_constant"]
     filter_tau = float((parameters or {}).get("command_time_constant", filter_tau))
+    if not 0.0 <= phase < 1.0:
+        raise SampledError(f"phase = {phase} must be in [0, 1) (a fraction of the wingbeat)")
     mapper = WingbeatMap(fmu, trim.inputs, steps_per_wingbeat, parameters)
     try:
         x0 = np.array([trim.states[s] for s in BODY_STATES])
         u0 = np.array([trim.inputs[n] for n in KINEMATIC])
         d0 = np.zeros(len(DISTURBANCES))
+        if phase:
+            x0 = mapper.advance(x0, u0, u0, u0, phase / freq, d0, phase / freq)[0]
         weight = mass * gravity
         parts = [("x", x0, 1e-5 * state_scales(wing_length, freq)), ("f", u0, np.full(len(u0), 1e-5)),
                  ("a", u0, np.full(len(u0), 1e-5)), ("b", u0, np.full(len(u0), 1e-5)),
@@ -187,7 +195,7 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
                     v = base.copy()
                     v[j] += sign * h
                     args[key] = v
-                    out.append(mapper.advance(args["x"], args["f"], args["a"], args["b"], split, args["d"], T))
+                    out.append(mapper.advance(args["x"], args["f"], args["a"], args["b"], split, args["d"], T, phase))
                 cols_x.append((out[0][0] - out[1][0]) / (2 * h))
                 cols_f.append((out[0][1] - out[1][1]) / (2 * h))
             columns[key] = (np.array(cols_x).T, np.array(cols_f).T)
@@ -200,4 +208,5 @@ def sampled_linear_model(fmu: str | Path, trim: SampledTrim, wing_length: float,
                               Gamma_second=columns["b"][0], Gamma_w=columns["d"][0], Lag=columns["f"][1],
                               Lag_first=columns["a"][1], Lag_second=columns["b"][1], sample_time=T,
                               delay=float(delay), split=split, trim=trim, runs=runs,
-                              info={"whole_periods": l, "input_time_constant": filter_tau})
+                              info={"whole_periods": l, "input_time_constant": filter_tau, "phase": float(phase),
+                                    "phase_state": dict(zip(BODY_STATES, x0.tolist()))})

@@ -223,3 +223,20 @@ def test_delay_split_takes_whole_periods_up_to_rounding():
     assert l == 2 and m == pytest.approx(2 * T - 5e-3)
     with pytest.raises(ValueError, match="delay"):
         delay_split(T, -1e-3)
+
+
+@pytest.mark.parametrize("phase", [0.25, 0.5, 0.75])
+def test_maps_at_other_sampling_phases_are_similar_to_phase_zero(report, phase):
+    """Floquet: the one-period map of the free body from the orbit at phase s is P_s = Psi P_0
+    Psi^-1 (Psi the transition from phase 0 to s), so its multipliers are those of the phase-0
+    map whatever s, while the matrix itself is another; and the sampled orbit state at phase s
+    is not the phase-0 one (the body pitches within the wingbeat)."""
+    other = analysis.sampled_report("drosophila", delay=DELAY, phase=phase)
+    P0, Ps = np.array(report["Phi"]), np.array(other["Phi"])
+    mu0 = np.sort_complex(np.linalg.eigvals(P0))
+    mus = np.sort_complex(np.linalg.eigvals(Ps))
+    np.testing.assert_allclose(mus, mu0, atol=2e-5)
+    assert np.max(np.abs(Ps - P0)) > 1e-3 * np.max(np.abs(P0))
+    assert other["sampling_phase"] == phase
+    with pytest.raises(Exception, match="phase"):
+        analysis.sampled_report("drosophila", delay=DELAY, phase=1.0)

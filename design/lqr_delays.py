@@ -23,6 +23,20 @@ started from a single-delay LQR (``design.lqr``, at the internal delay) with the
 until it stabilizes every node; the cost is infinite where any map's closed loop is unstable, so
 every iterate stabilizes every node.
 
+A peak penalty (``peak_scenarios``), optional: the LQR cost weighs small initial deviations and
+says nothing of how far a large disturbance throws the body or whether the commands it asks fit
+the kinematic limits.  For each scenario (a step or sine disturbance torque held over each
+period, or a large initial deviation) and each map, the linear loop is simulated over
+``horizon`` periods, and the cost gets
+
+    P(K) = peak_weight sum_maps sum_scenarios sum_k [ sum_angles relu(|angle_k| / angle_limit - 1)^2
+                                                      + sum_inputs relu(u_k / margin - 1)^2 ],
+
+u_k = mixer v_k the FMU input deviations and margin the distance from the trim to the input's
+kinematic limit on the side u_k goes (so a command beyond a limit costs, one within none).  Its
+gradient is exact (the adjoint of the simulation).  The penalty is a design objective, not a
+certificate: it shapes the gain on the linear maps; the campaign judges the nonlinear runs.
+
 Certificate (checked on the numbers): the closed-loop spectral radius at every node and at every
 check map (other delays between the nodes), all below one.  Proved: stability of the linear
 sampled loop at those maps only (not between them, not on the nonlinear FMU); the campaign
@@ -31,6 +45,7 @@ samples the rest (docs/campaign.md).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
@@ -38,7 +53,7 @@ from scipy.optimize import minimize
 
 from .controller import StateFeedback
 from .lqr import DEFAULT_EFFORT, DEFAULT_INTEGRAL_TIME, DesignError, bryson_weights, lqr
-from .mixer import VIRTUAL
+from .mixer import VIRTUAL, limits_of
 from .plant import DiscretePlant
 from .scaled import scaled_model, to_state_feedback, with_integrators
 
@@ -48,20 +63,93 @@ DISCOUNT_STEPS = 30       # steps of the discount towards the decay rate at most
 RESTARTS = 60             # BFGS restarts at most
 GAIN = 1e-4               # stop when a restart lowers the cost by less than this fraction
 OUTSIDE = 1e30            # the cost outside the stabilizing set (the line search steps back)
+DEFAULT_PEAK_WEIGHT = 100.0                 # the peak penalty beside the LQR cost (about 1e4 over the maps)
+DEFAULT_ANGLE_LIMIT = math.radians(45)      # [rad] angle deviation the peak penalty starts at
+DEFAULT_HORIZON = 40                        # [periods] of the peak penalty's simulations
+
+
+@dataclass(frozen=True)
+class PeakScenario:
+    """A scenario of the peak penalty: initial body-state deviations {state: SI} and disturbances
+    {dist_* input: ("step", amplitude) or ("sine", amplitude, Hz)} [N, N m] from t = 0 (each held
+    over a period at its value mid-period)."""
+    name: str
+    initial: dict = field(default_factory=dict)
+    disturbance: dict = field(default_factory=dict)
+
+    def disturbance_sequence(self, names, T: float, steps: int) -> np.ndarray:
+        """steps x len(names): the disturbance of each period [SI]."""
+        d = np.zeros((steps, len(names)))
+        mid = (np.arange(steps) + 0.5) * T
+        for name, (kind, amplitude, *rest) in self.disturbance.items():
+            if name not in names:
+                raise DesignError(f"peak scenario {self.name}: {name} is not a disturbance of the maps ({', '.join(names)})")
+            if kind == "step":
+                d[:, names.index(name)] = amplitude
+            elif kind == "sine":
+                d[:, names.index(name)] = amplitude * np.sin(2 * math.pi * rest[0] * mid)
+            else:
+                raise DesignError(f"peak scenario {self.name}: {kind!r} is not step or sine")
+        return d
+
+
+ANGLES = ("phi", "theta", "psi")
 
 
 def _radius(A) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
+def loop_peak_penalty(K, F, G, C, X0, E, angle_idx, angle_gain, Mv, margin_hi, margin_lo, gradient=True):
+    """The peak penalty P of one closed loop xi+ = (F - G K C) xi + E[k] from the columns of X0
+    (the scenarios; module docstring, without the weight), its gradient dP/dK (None unless
+    gradient), and the peaks per scenario (largest |angle| as a fraction of its limit, largest
+    input excursion as a fraction of its margin).  angle_idx: the rows of xi that are angles,
+    angle_gain: their scale / the angle limit; Mv: FMU input deviations per (scaled) v = -K C xi;
+    margin_hi, margin_lo: the distances from the trim to each input's limits (> 0)."""
+    horizon = E.shape[0]
+    A = F - G @ K @ C
+    X = np.empty((horizon + 1, *X0.shape))
+    X[0] = X0
+    for k in range(horizon):
+        X[k + 1] = A @ X[k] + E[k]
+    r = X[:, angle_idx, :] * angle_gain[None, :, None]
+    ex = np.maximum(np.abs(r) - 1.0, 0.0)
+    Y = np.einsum("ij,kjs->kis", C, X)
+    V = -np.einsum("ij,kjs->kis", K, Y)
+    U = np.einsum("ij,kjs->kis", Mv, V)
+    hi, lo = U / margin_hi[None, :, None], -U / margin_lo[None, :, None]
+    ex_hi, ex_lo = np.maximum(hi - 1.0, 0.0), np.maximum(lo - 1.0, 0.0)
+    P = float(np.sum(ex ** 2) + np.sum(ex_hi ** 2) + np.sum(ex_lo ** 2))
+    worst = (np.max(np.abs(r), axis=(0, 1)), np.max(np.maximum(hi, lo), axis=(0, 1)))
+    if not gradient:
+        return P, None, worst
+    g = np.zeros_like(X)
+    g[:, angle_idx, :] = 2.0 * ex * np.sign(r) * angle_gain[None, :, None]
+    dV = np.einsum("ji,kjs->kis", Mv, 2.0 * ex_hi / margin_hi[None, :, None] - 2.0 * ex_lo / margin_lo[None, :, None])
+    g -= np.einsum("ji,kjs->kis", K @ C, dV)
+    dK = -np.einsum("kis,kjs->ij", dV, Y)
+    lam = g[horizon]
+    for k in range(horizon - 1, -1, -1):       # adjoint: lam_k = g_k + A^T lam_{k+1}
+        dK -= G.T @ lam @ Y[k].T
+        lam = g[k] + A.T @ lam
+    return P, dK, worst
+
+
 def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float = DEFAULT_EFFORT, integral=(),
                     integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None, ranges=None,
                     iterations: int = ITERATIONS, delay: float | None = None, info: dict | None = None,
-                    decay_rate: float = 0.0) -> StateFeedback:
+                    decay_rate: float = 0.0, peak_scenarios=(), peak_weight: float = DEFAULT_PEAK_WEIGHT,
+                    angle_limit: float = DEFAULT_ANGLE_LIMIT, horizon: int = DEFAULT_HORIZON,
+                    start_gain: StateFeedback | None = None) -> StateFeedback:
     """One gain for the sampled maps ``plants`` (DiscretePlant, one sample time, any delays: the
     nodes; module docstring), checked also at the maps ``check``.  internal: the map whose delay
     the controller's internal states lay out, whose trim and delay the file carries.  integral,
-    integral_time, effort, tolerance, ranges: as ``design.lqr``.  DesignError when no start
+    integral_time, effort, tolerance, ranges: as ``design.lqr``.  peak_scenarios (PeakScenario),
+    peak_weight, angle_limit [rad], horizon [periods]: the peak penalty of the module docstring
+    (none by default).  start_gain: a controller of this structure (same internal states, e.g.
+    an earlier design's file) to start the descent from, instead of the single-delay LQR
+    (a warm start; refused when it does not stabilize every node).  DesignError when no start
     stabilizes every node or the certificate fails."""
     plants, check = list(plants), list(check)
     if not plants:
@@ -101,6 +189,36 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     checks = [loop(p) for p in check]
     R = effort * np.eye(m)
 
+    # the peak penalty's data per node map: initial states X0 (Nxi x S) and the disturbance
+    # entering each period E (horizon x Nxi x S), scaled
+    peak_scenarios = list(peak_scenarios or ())
+    angle_idx = [states.index(a) for a in ANGLES if a in states]
+    angle_gain = x_scale[angle_idx] / angle_limit            # scaled angle -> fraction of the limit
+    Mv = sm0.mixer @ np.diag(v_scale)                        # scaled v -> FMU input deviations [rad]
+    u_trim = np.array([internal.trim_inputs[i] for i in internal.inputs])
+    lim = np.array([limits_of(i) for i in internal.inputs])
+    margin_hi, margin_lo = lim[:, 1] - u_trim, u_trim - lim[:, 0]
+    if np.any(margin_hi <= 0) or np.any(margin_lo <= 0):
+        raise DesignError("lqr over delays: the trim sits at a kinematic limit; no margin for the peak penalty")
+
+    def peak_data(p, F):
+        Nxi = F.shape[0]
+        X0 = np.zeros((Nxi, len(peak_scenarios)))
+        E = np.zeros((horizon, Nxi, len(peak_scenarios)))
+        Gw = scaled_model(p, T, p.delay, x_scale, v_scale, d_scale=np.ones(len(p.disturbances))).Gw
+        for j, sc in enumerate(peak_scenarios):
+            for name, value in sc.initial.items():
+                if name not in states:
+                    raise DesignError(f"peak scenario {sc.name}: {name} is not a state of the maps")
+                X0[states.index(name), j] = value / x_scale[states.index(name)]
+            D = sc.disturbance_sequence(list(p.disturbances), T, horizon)
+            E[:, :Gw.shape[0], j] = D @ Gw.T
+        return X0, E
+    peaks = [peak_data(p, lp[0]) for p, lp in zip(plants, loops)] if peak_scenarios else []
+
+    def peak_penalty(K, F, G, C, X0, E, gradient=True):
+        return loop_peak_penalty(K, F, G, C, X0, E, angle_idx, angle_gain, Mv, margin_hi, margin_lo, gradient)
+
     def closed(K, F, G, C):
         return F - G @ K @ C
 
@@ -123,12 +241,25 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
             Y = solve_discrete_lyapunov(Ad, Sigma0)
             J += float(np.trace(S @ Sigma0))
             grad += 2.0 * (R @ K @ C - gamma ** 2 * G.T @ S @ A) @ Y @ C.T
+        for (F, G, C, _), (X0, E) in zip(loops, peaks):
+            P, dK, _ = peak_penalty(K, F, G, C, X0, E)
+            J += peak_weight * P
+            grad += peak_weight * dK
         return J, grad.ravel()
 
     start = None
+    if start_gain is not None:
+        if tuple(start_gain.states) != states or start_gain.K.shape != (m, n + nw):
+            raise DesignError(f"lqr over delays: the start gain has {start_gain.K.shape[1] - n} internal states and "
+                              f"states {', '.join(start_gain.states)}; this design has {nw}, {', '.join(states)}")
+        K0 = np.diag(1 / v_scale) @ start_gain.K @ np.diag(np.concatenate([x_scale, sm0.w_scale]))
+        if worst(K0, loops) >= 1.0:
+            raise DesignError(f"lqr over delays: the start gain does not stabilize every node (spectral radius "
+                              f"{worst(K0, loops):.4f})")
+        start = ("warm start", K0)
     # the start: the single-delay LQR with these weights, else with Bryson's defaults (a start need
     # only stabilize; its SI gain is read in this problem's scaling)
-    for tol in ([tolerance, None] if tolerance else [None]):
+    for tol in ([tolerance, None] if tolerance else [None]) if start is None else []:
         for e in START_EFFORTS:
             c0 = lqr(internal, T, delay=internal.delay, effort=e, integral=integral, integral_time=integral_time,
                      tolerance=tol, ranges=ranges)
@@ -176,6 +307,24 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     if max(radii) >= math.exp(-decay_rate * T) * (1 + 1e-12) or max(radii + check_radii) >= 1.0:
         raise DesignError(f"lqr over delays: certificate fails (spectral radius {max(radii):.4f} at the nodes, "
                           f"{max(check_radii, default=0.0):.4f} at the checks)")
+    peak_record = None
+    if peak_scenarios:
+        worst_angle = np.zeros(len(peak_scenarios))
+        worst_input = np.zeros(len(peak_scenarios))
+        total = 0.0
+        for (F, G, C, _), (X0, E) in zip(loops, peaks):
+            P, _, (wa, wi) = peak_penalty(K_s, F, G, C, X0, E, gradient=False)
+            total += P
+            worst_angle, worst_input = np.maximum(worst_angle, wa), np.maximum(worst_input, wi)
+        peak_record = {
+            "weight": peak_weight, "angle_limit_deg": math.degrees(angle_limit), "horizon_periods": horizon,
+            "penalty": total,
+            "scenarios": {sc.name: {"peak_angle_deg": float(a * math.degrees(angle_limit)),
+                                    "peak_input_fraction_of_margin": float(u)}
+                          for sc, a, u in zip(peak_scenarios, worst_angle, worst_input)},
+            "meaning": "the linear loops on the node maps simulated over the horizon: the largest angle deviation "
+                       "and the largest FMU input excursion as a fraction of its margin to the kinematic limit "
+                       "(above 1: beyond the limit), over the maps; a design objective, not a certificate"}
     certificate = {
         "closed_loop": "spectral radius, the largest over the delay nodes", "value": max(radii),
         "spectral_radius_per_node": radii, "node_delays_s": [float(p.delay) for p in plants],
@@ -187,6 +336,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         "input_time_constant": internal.input_time_constant,
         "slowest_decay_rate": -math.log(max(radii + check_radii)) / T,
         **({"maps": info} if info else {}),
+        **({"peak_penalty": peak_record} if peak_record else {}),
         "proved": "stability of the linear sampled loop (spectral radius below one) at each delay node and check "
                   "delay, on the numbers; not between them, not on the nonlinear FMU",
         "sampled": "other delays, the declared parameters, the sampling phase, large perturbations, saturation: "
@@ -216,13 +366,17 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
                               remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = DEFAULT_SEED,
                               effort: float = DEFAULT_RANGE_EFFORT, integral=("theta", "psi"),
                               integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
-                              decay_rate: float = DEFAULT_RANGE_DECAY_RATE) -> StateFeedback:
+                              decay_rate: float = DEFAULT_RANGE_DECAY_RATE, peak=(),
+                              peak_weight: float = DEFAULT_PEAK_WEIGHT, angle_limit: float = DEFAULT_ANGLE_LIMIT,
+                              start_gain: StateFeedback | None = None) -> StateFeedback:
     """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
     NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked
     half-way between them; with ``family``, also the vertices of the ``dominant`` parameters that
     move the map most at the family's delay nodes and ``remainder_samples`` plants drawn from the
     declared distributions (``pyfmu.polytope.map_family``, seeded by ``seed``).  The controller's
-    internal delay is the middle of the range; the file carries ``delay`` (what verify flies)."""
+    internal delay is the middle of the range; the file carries ``delay`` (what verify flies).
+    peak: names of verify's scenarios (``peak_scenarios``) for the peak penalty, on every node
+    map, with peak_weight and angle_limit [rad]; start_gain: a warm start (``delay_range_lqr``)."""
     from pyfmu import analysis
     from pyfmu.species import load_species
     sp = load_species(species)
@@ -254,6 +408,32 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
         info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],
                           "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
                           "checked_one_at_a_time_ends": len(fam.remainder) - len(drawn)}
+    scenarios = peak_scenarios(species, peak) if peak else ()
     return delay_range_lqr(plants, internal=nominal(0.5 * (lo + hi)), check=check, effort=effort, integral=integral,
                            integral_time=integral_time, tolerance=tolerance, delay=delay, info=info,
-                           decay_rate=decay_rate)
+                           decay_rate=decay_rate, peak_scenarios=scenarios, peak_weight=peak_weight,
+                           angle_limit=angle_limit, start_gain=start_gain)
+
+
+# verify's scenarios that tumbled nearly every drawn plant under the design without the penalty
+# (docs/campaign.md), and the two large perturbations
+DEFAULT_PEAK_SCENARIOS = ("roll_torque_step", "pitch_torque_step", "yaw_torque_sine", "roll100", "pitch40")
+
+
+def peak_scenarios(species: str = "drosophila", names=DEFAULT_PEAK_SCENARIOS) -> list[PeakScenario]:
+    """PeakScenario of verify's scenarios by name: the perturbations (``design.verify.SCENARIOS``)
+    as initial deviations, the disturbances (``DISTURBANCE_SCENARIOS``) at the amplitudes verify
+    flies on the species' FMU (``design.verify.disturbance_amplitudes``)."""
+    from pyfmu import analysis
+    from .verify import DISTURBANCE_SCENARIOS, SCENARIOS, disturbance_amplitudes
+    out = []
+    for name in names:
+        if name in SCENARIOS:
+            out.append(PeakScenario(name, initial=dict(SCENARIOS[name])))
+        elif name in DISTURBANCE_SCENARIOS:
+            out.append(PeakScenario(name, disturbance=disturbance_amplitudes(analysis.analysis(species).fmu,
+                                                                             DISTURBANCE_SCENARIOS[name])))
+        else:
+            raise DesignError(f"peak scenario {name!r}: not one of verify's perturbations or disturbances "
+                              f"({', '.join([*SCENARIOS, *DISTURBANCE_SCENARIOS])})")
+    return out

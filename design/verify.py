@@ -101,15 +101,21 @@ DISTURBANCE_SCENARIOS = {
 }
 
 
-def disturbance_signals(fmu: str | Path, spec: dict):
-    """{FMU disturbance input: d(t)} in SI from a scenario's fractions and the FMU's mass,
-    gravity and wing length (its parameter start values)."""
+def disturbance_amplitudes(fmu: str | Path, spec: dict) -> dict:
+    """{FMU disturbance input: (kind, amplitude [N, N m], *rest)} of a scenario's fractions, by
+    the FMU's mass, gravity and wing length (its parameter start values)."""
     md = model_description(fmu)
     start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"}
     weight = start["mass"] * start["gravity"]
+    return {name: (kind, fraction * weight * (start["wing_length"] if "torque" in name else 1.0), *rest)
+            for name, (kind, fraction, *rest) in spec.items()}
+
+
+def disturbance_signals(fmu: str | Path, spec: dict):
+    """{FMU disturbance input: d(t)} in SI from a scenario's fractions and the FMU's mass,
+    gravity and wing length (its parameter start values)."""
     out = {}
-    for name, (kind, fraction, *rest) in spec.items():
-        amplitude = fraction * weight * (start["wing_length"] if "torque" in name else 1.0)
+    for name, (kind, amplitude, *rest) in disturbance_amplitudes(fmu, spec).items():
         if kind == "step":
             out[name] = lambda t, a=amplitude: a
         else:

@@ -420,7 +420,9 @@ def cmd_design(args) -> int:
         raise ValueError("--model sampled: a continuous design needs the continuous averaged model (--model averaged)")
     maps_options = {"--dominant": args.dominant, "--delay-range": args.delay_range,
                      "--remainder-samples": args.remainder_samples, "--remainder": args.remainder,
-                     "--seed": args.seed, "--no-input-limits": args.no_input_limits or None}
+                     "--seed": args.seed, "--no-input-limits": args.no_input_limits or None,
+                     "--peak": args.peak, "--peak-weight": args.peak_weight, "--angle-limit": args.angle_limit,
+                     "--warm-start": args.warm_start}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
     if args.bound != "narrow" and (args.method not in ("hinf", "hinfsyn", "peak", "robust") or args.disturbance_fraction
@@ -431,7 +433,8 @@ def cmd_design(args) -> int:
     # lqr --delay-range: one gain over the maps at the delay nodes and the declared parameters
     over_delays = args.method == "lqr" and args.delay_range is not None
     if over_delays:
-        wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed")]
+        wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed",
+                                               "--peak", "--peak-weight", "--angle-limit", "--warm-start")]
         if wrong or args.continuous or model != "sampled" or args.sample_time:
             raise ValueError("lqr --delay-range: on the one-wingbeat maps only (no --continuous, --model averaged, "
                              f"--sample-time{', ' + ', '.join(wrong) if wrong else ''})")
@@ -458,6 +461,7 @@ def cmd_design(args) -> int:
         pass                    # designed above, on the family of maps
     elif over_delays:
         from design import lqr_delays as LD
+        from design.controller import load_controller
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
         if args.integral:
@@ -469,7 +473,11 @@ def cmd_design(args) -> int:
             seed=LD.DEFAULT_SEED if args.seed is None else args.seed,
             effort=LD.DEFAULT_RANGE_EFFORT if args.effort is None else args.effort, integral=integral,
             integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time,
-            decay_rate=LD.DEFAULT_RANGE_DECAY_RATE if args.decay_rate is None else args.decay_rate)
+            decay_rate=LD.DEFAULT_RANGE_DECAY_RATE if args.decay_rate is None else args.decay_rate,
+            peak=() if args.peak is None else (tuple(args.peak) or LD.DEFAULT_PEAK_SCENARIOS),
+            peak_weight=LD.DEFAULT_PEAK_WEIGHT if args.peak_weight is None else args.peak_weight,
+            angle_limit=LD.DEFAULT_ANGLE_LIMIT if args.angle_limit is None else math.radians(args.angle_limit),
+            start_gain=None if args.warm_start is None else load_controller(args.warm_start))
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -564,7 +572,15 @@ def cmd_design(args) -> int:
         print(f"# closed loop spectral radius {cert['value']:.4f} at the maps (worst), "
               f"{max(cert['check_spectral_radius'], default=float('nan')):.4f} at {len(cert['check_delays_s'])} check "
               f"maps; internal delay {cert['internal_delay_s'] * 1e3:.2f} ms; cost {cert['start_cost']:.4g} -> "
-              f"{cert['cost']:.4g} (started from the LQR with effort {cert['start_effort']:g})")
+              f"{cert['cost']:.4g} (started from "
+              + (f"the LQR with effort {cert['start_effort']:g})" if not isinstance(cert['start_effort'], str)
+                 else "the warm start)"))
+        pp = cert.get("peak_penalty")
+        if pp:
+            print(f"# peak penalty {pp['penalty']:.4g} (weight {pp['weight']:g}, angles beyond {pp['angle_limit_deg']:g} deg, "
+                  f"{pp['horizon_periods']} periods); on the node maps, linear: "
+                  + "; ".join(f"{k} peak angle {v['peak_angle_deg']:.0f} deg, inputs {v['peak_input_fraction_of_margin']:.2f} of margin"
+                              for k, v in pp["scenarios"].items()))
         if args.out:
             print(f"wrote {args.out}")
         return 0
@@ -912,6 +928,17 @@ def make_parser() -> argparse.ArgumentParser:
                         "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
                         "parameters (--dominant, default 2; --remainder-samples, default 12; --seed, default 3; "
                         "effort default 30, --decay-rate default 8; design.lqr_delays; several minutes)")
+    d.add_argument("--peak", nargs="*", default=None, metavar="SCENARIO",
+                   help="lqr --delay-range: a peak penalty on the linear responses of the node maps to verify's "
+                        "scenarios (angles beyond --angle-limit, commands beyond the kinematic limits); no names: "
+                        "roll_torque_step pitch_torque_step yaw_torque_sine roll100 pitch40 (design.lqr_delays)")
+    d.add_argument("--peak-weight", type=positive_float, default=None, metavar="W",
+                   help="lqr --delay-range --peak: the penalty's weight beside the LQR cost (default 100)")
+    d.add_argument("--angle-limit", type=positive_float, default=None, metavar="DEG",
+                   help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
+    d.add_argument("--warm-start", default=None, metavar="FILE",
+                   help="lqr --delay-range: start the descent from this controller file's gain (same internal "
+                        "states: an earlier lqr --delay-range design of the same range and integrators)")
     d.add_argument("--remainder-samples", type=int, default=None, metavar="N",
                    help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
     d.add_argument("--remainder", choices=("points", "ball"), default=None,

@@ -235,7 +235,7 @@ def test_maps_at_other_sampling_phases_are_similar_to_phase_zero(report, phase):
     P0, Ps = np.array(report["Phi"]), np.array(other["Phi"])
     mu0 = np.sort_complex(np.linalg.eigvals(P0))
     mus = np.sort_complex(np.linalg.eigvals(Ps))
-    np.testing.assert_allclose(mus, mu0, atol=2e-5)
+    np.testing.assert_allclose(mus, mu0, atol=1e-7)
     assert np.max(np.abs(Ps - P0)) > 1e-3 * np.max(np.abs(P0))
     assert other["sampling_phase"] == phase
     with pytest.raises(Exception, match="phase"):

@@ -359,6 +359,8 @@ DEFAULT_DOMINANT = 2
 DEFAULT_REMAINDER_SAMPLES = 12
 DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
 NODE_SPACING = 1e-3       # [s] between the nominal plant's delay nodes
+PHASE_NODE_SPACING = 1.75e-3   # [s] between the delay nodes of the maps at other sampling phases
+DEFAULT_PHASES = (0.25, 0.5, 0.75)
 
 
 def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, delay: float = 5e-3,
@@ -368,7 +370,8 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
                               integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
                               decay_rate: float = DEFAULT_RANGE_DECAY_RATE, peak=(),
                               peak_weight: float = DEFAULT_PEAK_WEIGHT, angle_limit: float = DEFAULT_ANGLE_LIMIT,
-                              start_gain: StateFeedback | None = None) -> StateFeedback:
+                              start_gain: StateFeedback | None = None, phases=(),
+                              phase_spacing: float = PHASE_NODE_SPACING) -> StateFeedback:
     """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
     NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked
     half-way between them; with ``family``, also the vertices of the ``dominant`` parameters that
@@ -376,7 +379,11 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     declared distributions (``pyfmu.polytope.map_family``, seeded by ``seed``).  The controller's
     internal delay is the middle of the range; the file carries ``delay`` (what verify flies).
     peak: names of verify's scenarios (``peak_scenarios``) for the peak penalty, on every node
-    map, with peak_weight and angle_limit [rad]; start_gain: a warm start (``delay_range_lqr``)."""
+    map, with peak_weight and angle_limit [rad]; start_gain: a warm start (``delay_range_lqr``).
+    phases: other sampling phases (fractions of the wingbeat in (0, 1)) whose maps of the nominal
+    plant (``pyfmu.sampled``, phase=) join the nodes at delays phase_spacing [s] apart over the
+    range, and the checks half-way between them (the campaign draws the phase; the phase-0 gain
+    can be unstable at another phase)."""
     from pyfmu import analysis
     from pyfmu.species import load_species
     sp = load_species(species)
@@ -391,8 +398,9 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     rep = analysis.linearize_report(species)
     T = 1.0 / rep["trim"]["inputs"]["frequency"]
 
-    def nominal(d):
-        return DiscretePlant.from_dict(analysis.sampled_report(species, T, d), origin=f"sampled model of {species}")
+    def nominal(d, phase=0.0):
+        return DiscretePlant.from_dict(analysis.sampled_report(species, T, d, phase=phase),
+                                       origin=f"sampled model of {species}")
     count = max(2, int(math.ceil((hi - lo) / NODE_SPACING - 1e-9)) + 1)
     nodes = list(np.linspace(lo, hi, count))
     plants = [nominal(d) for d in nodes]
@@ -408,6 +416,17 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
         info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],
                           "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
                           "checked_one_at_a_time_ends": len(fam.remainder) - len(drawn)}
+    phases = [float(ph) for ph in (phases or ())]
+    if any(not 0.0 < ph < 1.0 for ph in phases):
+        raise DesignError(f"lqr over delays: sampling phases {phases} must be in (0, 1)")
+    if phases:
+        pcount = max(2, int(math.ceil((hi - lo) / phase_spacing - 1e-9)) + 1)
+        pnodes = list(np.linspace(lo, hi, pcount))
+        pchecks = [0.5 * (a + b) for a, b in zip(pnodes[:-1], pnodes[1:])]
+        plants += [nominal(d, ph) for ph in phases for d in pnodes]
+        check += [nominal(d, ph) for ph in phases for d in pchecks]
+        info["phase_maps"] = {"phases": phases, "node_delays_s": [float(d) for d in pnodes],
+                              "check_delays_s": [float(d) for d in pchecks]}
     scenarios = peak_scenarios(species, peak) if peak else ()
     return delay_range_lqr(plants, internal=nominal(0.5 * (lo + hi)), check=check, effort=effort, integral=integral,
                            integral_time=integral_time, tolerance=tolerance, delay=delay, info=info,

@@ -422,7 +422,7 @@ def cmd_design(args) -> int:
                      "--remainder-samples": args.remainder_samples, "--remainder": args.remainder,
                      "--seed": args.seed, "--no-input-limits": args.no_input_limits or None,
                      "--peak": args.peak, "--peak-weight": args.peak_weight, "--angle-limit": args.angle_limit,
-                     "--warm-start": args.warm_start}
+                     "--warm-start": args.warm_start, "--phases": args.phases}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
     if args.bound != "narrow" and (args.method not in ("hinf", "hinfsyn", "peak", "robust") or args.disturbance_fraction
@@ -434,7 +434,8 @@ def cmd_design(args) -> int:
     over_delays = args.method == "lqr" and args.delay_range is not None
     if over_delays:
         wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed",
-                                               "--peak", "--peak-weight", "--angle-limit", "--warm-start")]
+                                               "--peak", "--peak-weight", "--angle-limit", "--warm-start",
+                                               "--phases")]
         if wrong or args.continuous or model != "sampled" or args.sample_time:
             raise ValueError("lqr --delay-range: on the one-wingbeat maps only (no --continuous, --model averaged, "
                              f"--sample-time{', ' + ', '.join(wrong) if wrong else ''})")
@@ -477,7 +478,8 @@ def cmd_design(args) -> int:
             peak=() if args.peak is None else (tuple(args.peak) or LD.DEFAULT_PEAK_SCENARIOS),
             peak_weight=LD.DEFAULT_PEAK_WEIGHT if args.peak_weight is None else args.peak_weight,
             angle_limit=LD.DEFAULT_ANGLE_LIMIT if args.angle_limit is None else math.radians(args.angle_limit),
-            start_gain=None if args.warm_start is None else load_controller(args.warm_start))
+            start_gain=None if args.warm_start is None else load_controller(args.warm_start),
+            phases=() if args.phases is None else (tuple(args.phases) or LD.DEFAULT_PHASES))
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -936,6 +938,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --delay-range --peak: the penalty's weight beside the LQR cost (default 100)")
     d.add_argument("--angle-limit", type=positive_float, default=None, metavar="DEG",
                    help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
+    d.add_argument("--phases", type=float, nargs="*", default=None, metavar="FRACTION",
+                   help="lqr --delay-range: the nominal plant's maps at these other sampling phases (fractions of the "
+                        "wingbeat) join the design maps, at delays 1.75 ms apart; no values: 0.25 0.5 0.75")
     d.add_argument("--warm-start", default=None, metavar="FILE",
                    help="lqr --delay-range: start the descent from this controller file's gain (same internal "
                         "states: an earlier lqr --delay-range design of the same range and integrators)")

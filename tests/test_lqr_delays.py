@@ -93,3 +93,62 @@ def test_a_decay_rate_asked_is_held_at_every_node(maps, over_delays):
     for d in NODES_MS:
         assert _radius(fast, maps[d]) < math.exp(-rate * T)
     assert over_delays.certificate["value"] > math.exp(-rate * T)
+
+
+def test_peak_penalty_gradient_is_exact():
+    """The penalty's adjoint gradient against central differences, on a random loop with angles
+    beyond the limit and commands beyond their margins (the hinges active)."""
+    from design.lqr_delays import loop_peak_penalty
+    rng = np.random.default_rng(0)
+    N, ny, m, nu, S, H = 7, 5, 2, 3, 2, 12
+    F, G, C = 0.4 * rng.normal(size=(N, N)), rng.normal(size=(N, m)), rng.normal(size=(ny, N))
+    K = 0.1 * rng.normal(size=(m, ny))
+    X0, E = 3 * rng.normal(size=(N, S)), rng.normal(size=(H, N, S))
+    args = ([0, 2], np.array([0.5, 0.8]), rng.normal(size=(nu, m)), np.array([1.0, 2.0, 0.5]), np.array([0.7, 1.0, 3.0]))
+    P, dK, _ = loop_peak_penalty(K, F, G, C, X0, E, *args)
+    assert P > 0
+    h, num = 1e-6, np.zeros_like(K)
+    for i in range(m):
+        for j in range(ny):
+            step = np.zeros_like(K)
+            step[i, j] = h
+            num[i, j] = (loop_peak_penalty(K + step, F, G, C, X0, E, *args, gradient=False)[0]
+                         - loop_peak_penalty(K - step, F, G, C, X0, E, *args, gradient=False)[0]) / (2 * h)
+    np.testing.assert_allclose(dK, num, rtol=1e-6, atol=1e-9 * np.max(np.abs(num)))
+
+
+def _roll_peak(ctrl, plant, torque, steps=40):
+    """The largest |roll| [deg] of the file's SI law (linear_form) closed around the map (SI, unit
+    scales), under a roll torque step [N m] held from the start."""
+    from design.scaled import scaled_model
+    n = len(plant.states)
+    sm = scaled_model(plant, plant.sample_time, plant.delay, np.ones(n), np.ones(5),
+                      d_scale=np.ones(len(plant.disturbances)))
+    A, B, Cc, D = ctrl.linear_form()
+    d = np.zeros(len(plant.disturbances))
+    d[plant.disturbances.index("dist_torque_x")] = torque
+    z, w, peak = np.zeros(sm.N), np.zeros(A.shape[0]), 0.0
+    for _ in range(steps):
+        x = z[:n]
+        v = Cc @ w + D @ x
+        w = A @ w + B @ x
+        z = sm.F @ z + sm.G @ v + sm.Gw @ d
+        peak = max(peak, abs(z[plant.states.index("phi")]))
+    return math.degrees(peak)
+
+
+def test_peak_penalty_lowers_the_roll_under_a_torque_step(maps, over_delays):
+    """The roll torque step of verify on the three node maps: with the peak penalty the file's law
+    rolls less far than the design without it, on every node, and the certificate's peak is the
+    largest roll of this independent run of the file's law (to the step's mid-period hold)."""
+    from design.lqr_delays import peak_scenarios
+    scen = peak_scenarios("drosophila", ("roll_torque_step",))
+    torque = scen[0].disturbance["dist_torque_x"][1]
+    with_peak = delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[8.5], integral=ATTITUDE, effort=30.0,
+                                delay=5e-3, peak_scenarios=scen, start_gain=over_delays)
+    plain = {d: _roll_peak(over_delays, maps[d], torque) for d in NODES_MS}
+    peaked = {d: _roll_peak(with_peak, maps[d], torque) for d in NODES_MS}
+    assert all(peaked[d] < plain[d] for d in NODES_MS), (plain, peaked)
+    cert = with_peak.certificate["peak_penalty"]["scenarios"]["roll_torque_step"]
+    assert cert["peak_angle_deg"] == pytest.approx(max(peaked.values()), rel=1e-6)
+    assert with_peak.certificate["start_effort"] == "warm start"

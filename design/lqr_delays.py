@@ -20,8 +20,10 @@ body states (the cost of a unit initial deviation of each, scaled).  A static ou
 over several plants: non-convex, minimized by L-BFGS with the exact gradient
 2 sum_i (R K C - G_i^T S_i A_i) Y_i C^T (Y_i = A_i Y_i A_i^T + Sigma0; Levine & Athans 1970),
 started from a single-delay LQR (``design.lqr``, at the internal delay) with the effort raised
-until it stabilizes every node; the cost is infinite where any map's closed loop is unstable, so
-every iterate stabilizes every node.
+until it stabilizes every node (else, or from a warm start, the nodes the start leaves unstable
+are discounted, gamma_i A_i with gamma_i < 1, and the discounts raised step by step to one);
+the cost is infinite where any discounted closed loop is unstable, so every iterate stabilizes
+every (discounted) node.
 
 A peak penalty (``peak_scenarios``), optional: the LQR cost weighs small initial deviations and
 says nothing of how far a large disturbance throws the body or whether the commands it asks fit
@@ -63,6 +65,7 @@ DISCOUNT_STEPS = 30       # steps of the discount towards the decay rate at most
 RESTARTS = 60             # BFGS restarts at most
 GAIN = 1e-4               # stop when a restart lowers the cost by less than this fraction
 OUTSIDE = 1e30            # the cost outside the stabilizing set (the line search steps back)
+STABLE_MARGIN = 0.98      # a node the start leaves unstable is discounted to this spectral radius
 DEFAULT_PEAK_WEIGHT = 100.0                 # the peak penalty beside the LQR cost (about 1e4 over the maps)
 DEFAULT_ANGLE_LIMIT = math.radians(45)      # [rad] angle deviation the peak penalty starts at
 DEFAULT_HORIZON = 40                        # [periods] of the peak penalty's simulations
@@ -226,11 +229,13 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         return max(_radius(closed(K, F, G, C)) for F, G, C, _ in which)
 
     def cost(k, gamma=1.0):
-        """The summed cost of the discounted loops gamma A_i (gamma > 1: a decay rate asked) and
-        its gradient in K."""
+        """The summed cost of the discounted loops gamma_i A_i (gamma_i > 1: a decay rate asked,
+        < 1: a map the current gain does not stabilize yet) and its gradient in K; gamma a number
+        or one per map."""
         K = k.reshape(m, n + nw)
         J, grad = 0.0, np.zeros((m, n + nw))
-        for F, G, C, Q in loops:
+        gammas = np.broadcast_to(np.asarray(gamma, float), (len(loops),))
+        for (F, G, C, Q), gamma in zip(loops, gammas):
             A = closed(K, F, G, C)
             Ad = gamma * A
             if _radius(Ad) >= 1.0:
@@ -253,26 +258,33 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
             raise DesignError(f"lqr over delays: the start gain has {start_gain.K.shape[1] - n} internal states and "
                               f"states {', '.join(start_gain.states)}; this design has {nw}, {', '.join(states)}")
         K0 = np.diag(1 / v_scale) @ start_gain.K @ np.diag(np.concatenate([x_scale, sm0.w_scale]))
-        if worst(K0, loops) >= 1.0:
-            raise DesignError(f"lqr over delays: the start gain does not stabilize every node (spectral radius "
-                              f"{worst(K0, loops):.4f})")
+        if not np.all(np.isfinite(K0)):
+            raise DesignError("lqr over delays: the start gain is not finite")
         start = ("warm start", K0)
     # the start: the single-delay LQR with these weights, else with Bryson's defaults (a start need
-    # only stabilize; its SI gain is read in this problem's scaling)
+    # only stabilize; its SI gain is read in this problem's scaling); when none stabilizes every
+    # node, the one with the smallest worst spectral radius, the nodes it leaves unstable discounted
+    candidates = []
     for tol in ([tolerance, None] if tolerance else [None]) if start is None else []:
         for e in START_EFFORTS:
             c0 = lqr(internal, T, delay=internal.delay, effort=e, integral=integral, integral_time=integral_time,
                      tolerance=tol, ranges=ranges)
             K0 = np.diag(1 / v_scale) @ c0.K @ np.diag(np.concatenate([x_scale, sm0.w_scale]))
-            if worst(K0, loops) < 1.0:
+            candidates.append((worst(K0, loops), e, K0))
+            if candidates[-1][0] < 1.0:
                 start = (e, K0)
                 break
         if start is not None:
             break
     if start is None:
-        raise DesignError(f"lqr over delays: no single-delay LQR (effort up to {START_EFFORTS[-1]:g}) stabilizes every "
-                          f"node ({', '.join(f'{p.delay * 1e3:g}' for p in plants)} ms) to start from")
-    J0, _ = cost(start[1].ravel())
+        r0, e, K0 = min(candidates, key=lambda c: c[0])
+        if not math.isfinite(r0):
+            raise DesignError("lqr over delays: no finite single-delay LQR to start from")
+        start = (e, K0)
+    # the discount of each node: 1, or below one where the start is unstable (STABLE_MARGIN inside)
+    radii0 = np.array([_radius(closed(start[1], F, G, C)) for F, G, C, _ in loops])
+    gamma0 = np.where(radii0 < 1.0, 1.0, STABLE_MARGIN / radii0)
+    J0, _ = cost(start[1].ravel(), gamma0)
     # BFGS, restarted while it gains: its line search stops at the cliff of the stabilizing set's
     # boundary (the cost jumps to OUTSIDE) after a few steps, and a fresh start steps on
     def descend(k, J, gamma, budget):
@@ -288,16 +300,18 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
                 break
         return k, J, steps, rounds
 
-    k, J, steps, rounds = descend(start[1].ravel(), J0, 1.0, iterations)
-    # a decay rate asked: raise the discount gamma towards exp(decay_rate T) from the stable gain,
-    # each step within the current gain's margin (so the start of each descent is admissible)
-    target, gamma, raised = math.exp(decay_rate * T), 1.0, 0
-    while gamma < target:
+    k, J, steps, rounds = descend(start[1].ravel(), J0, gamma0, iterations)
+    # raise each map's discount gamma_i towards exp(decay_rate T) (1 without a decay rate) from the
+    # current gain, each step within that map's margin (so the start of each descent is admissible)
+    target, gamma, raised = math.exp(decay_rate * T), gamma0, 0
+    while np.any(gamma < target):
         if raised == DISCOUNT_STEPS:
+            radii_now = np.array([_radius(closed(k.reshape(m, n + nw), F, G, C)) for F, G, C, _ in loops])
             raise DesignError(f"lqr over delays: the decay rate {decay_rate:g}/s is not reached over the maps "
-                              f"(worst spectral radius {worst(k.reshape(m, n + nw), loops):.4f} after {raised} steps, "
+                              f"(worst spectral radius {radii_now.max():.4f} after {raised} steps, "
                               f"asked below {1 / target:.4f})")
-        gamma = min(target, 0.5 * (gamma + 1.0 / worst(k.reshape(m, n + nw), loops)))
+        radii_now = np.array([_radius(closed(k.reshape(m, n + nw), F, G, C)) for F, G, C, _ in loops])
+        gamma = np.minimum(target, 0.5 * (gamma + 1.0 / radii_now))
         k, _, s_, r_ = descend(k, cost(k, gamma)[0], gamma, iterations)
         steps, rounds, raised = steps + s_, rounds + r_, raised + 1
     J = cost(k)[0]

@@ -145,10 +145,23 @@ def test_peak_penalty_lowers_the_roll_under_a_torque_step(maps, over_delays):
     scen = peak_scenarios("drosophila", ("roll_torque_step",))
     torque = scen[0].disturbance["dist_torque_x"][1]
     with_peak = delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[8.5], integral=ATTITUDE, effort=30.0,
-                                delay=5e-3, peak_scenarios=scen, start_gain=over_delays)
+                                delay=5e-3, peak_scenarios=scen, start_gain=over_delays, iterations=40)
     plain = {d: _roll_peak(over_delays, maps[d], torque) for d in NODES_MS}
     peaked = {d: _roll_peak(with_peak, maps[d], torque) for d in NODES_MS}
     assert all(peaked[d] < plain[d] for d in NODES_MS), (plain, peaked)
     cert = with_peak.certificate["peak_penalty"]["scenarios"]["roll_torque_step"]
     assert cert["peak_angle_deg"] == pytest.approx(max(peaked.values()), rel=1e-6)
     assert with_peak.certificate["start_effort"] == "warm start"
+
+
+def test_a_start_unstable_at_a_node_is_discounted_into_a_stable_design(maps):
+    """Warm-started from the 5 ms LQR, unstable on the 12 ms map: that node is discounted at first
+    and its discount raised to one, and the design ends stable on every node (the file's law
+    closed on each map, independently)."""
+    single = lqr(maps[5.0], maps[5.0].sample_time, delay=5e-3, integral=ATTITUDE)
+    assert _radius(single, maps[12.0]) > 1
+    ctrl = delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[5.0], integral=ATTITUDE, effort=30.0,
+                           start_gain=single, iterations=20)
+    assert ctrl.certificate["start_effort"] == "warm start"
+    for d in NODES_MS:
+        assert _radius(ctrl, maps[d]) < 1

@@ -540,6 +540,12 @@ def cmd_design(args) -> int:
         from design.verify import with_orbit_reference
         a = analysis.analysis(args.species)
         with_orbit_reference(ctrl, a.fmu, a.species.wing_length)
+    if args.anti_windup:
+        from design.antiwindup import with_anti_windup
+        from design.controller import StateFeedback
+        if not isinstance(ctrl, StateFeedback) or not ctrl.n_internal:
+            raise ValueError("--anti-windup: for a state-feedback design with internal states (a discrete lqr)")
+        with_anti_windup(ctrl)
     out = ctrl.to_dict()
     if args.out:
         ctrl.save(args.out)
@@ -570,7 +576,10 @@ def cmd_design(args) -> int:
         print(f"# one gain over {len(cert['node_delays_s'])} maps (the nominal plant at "
               f"{', '.join(f'{d * 1e3:.1f}' for d in maps.get('nominal_delay_nodes_s', []))} ms"
               + (f"; {fam['vertices']} vertices of {', '.join(fam['dominant'])} at the delay nodes and "
-                 f"{fam['drawn_plants']} drawn plants (seed {fam['seed']})" if fam else "") + ")")
+                 f"{fam['drawn_plants']} drawn plants (seed {fam['seed']})" if fam else "")
+              + (f"; the nominal plant at sampling phases {', '.join(f'{x:g}' for x in maps['phase_maps']['phases'])} "
+                 f"at {', '.join(f'{d * 1e3:.2f}' for d in maps['phase_maps']['node_delays_s'])} ms"
+                 if maps.get("phase_maps") else "") + ")")
         print(f"# closed loop spectral radius {cert['value']:.4f} at the maps (worst), "
               f"{max(cert['check_spectral_radius'], default=float('nan')):.4f} at {len(cert['check_delays_s'])} check "
               f"maps; internal delay {cert['internal_delay_s'] * 1e3:.2f} ms; cost {cert['start_cost']:.4g} -> "
@@ -911,6 +920,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="sensing-plus-actuation delay [s] (default 5 ms)")
     d.add_argument("--continuous", action="store_true", help="continuous-time design (no delay)")
     d.add_argument("--effort", type=positive_float, default=None, help="control-effort weight (> 0) on the Bryson-scaled problem (default: 1 for lqr and hinfsyn, 10 for hinf)")
+    d.add_argument("--anti-windup", action="store_true",
+                   help="lqr (discrete): write the file's anti_windup (design.antiwindup: the command model fed the "
+                        "clipped commands, back-calculation on the integrators)")
     d.add_argument("--integral", nargs="?", const="x,y,z", default=None, metavar="STATES",
                    help="lqr: integral action on these states, comma-separated, or 'position' (x,y,z) or 'attitude' "
                         "(theta,psi: the angles the controls can hold; removes the drawn plants' trim offsets, "

@@ -113,3 +113,17 @@ def test_file_round_trip_and_old_files(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(d))
     with pytest.raises(ControllerError, match="anti_windup"):
         load_controller(tmp_path / "bad.json")
+
+
+def test_cli_design_writes_the_anti_windup(tmp_path):
+    """`design lqr --anti-windup`: the file carries the matrix of design.antiwindup for its own law
+    (the command model's rows G_internal mixer^+, no integrators here), and without the flag none."""
+    from pyfmu.cli import main
+    with_aw, without = tmp_path / "aw.json", tmp_path / "plain.json"
+    assert main(["design", "lqr", "--anti-windup", "--out", str(with_aw)]) == 0
+    assert main(["design", "lqr", "--out", str(without)]) == 0
+    plain = load_controller(without)
+    assert plain.anti_windup is None
+    c = load_controller(with_aw)
+    assert integrator_rows(c).size == 0
+    np.testing.assert_allclose(c.anti_windup, plain.G_internal @ np.linalg.pinv(plain.mixer), rtol=1e-12, atol=1e-15)

@@ -6,7 +6,7 @@
  *     u_ask  = trim + mixer v,       u = u_ask clipped to [input_low, input_high]
  *     w_next = A w + B e + G v + AW (u - u_ask)
  * State feedback:  C = -K_internal, D = -K_virtual, A = F_internal, B = H_internal,
- *                  G = G_internal (with the clipped v), AW = 0.
+ *                  G = G_internal (with the clipped v), AW = anti_windup (or 0).
  * Output feedback: C = Cc, D = Dc, A = Ac, B = Bc, G = 0, AW = anti_windup (or 0),
  *                  no virtual limits (infinite).
  *

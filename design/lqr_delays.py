@@ -374,6 +374,8 @@ DEFAULT_REMAINDER_SAMPLES = 12
 DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
 NODE_SPACING = 1e-3       # [s] between the nominal plant's delay nodes
 PHASE_NODE_SPACING = 1.75e-3   # [s] between the delay nodes of the maps at other sampling phases
+# the campaign draws the phase; the gain on phase-0 maps alone is unstable near a quarter of the
+# wingbeat, and these three phases were enough for stability at sixteen (docs/campaign.md)
 DEFAULT_PHASES = (0.25, 0.5, 0.75)
 
 
@@ -384,7 +386,7 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
                               integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
                               decay_rate: float = DEFAULT_RANGE_DECAY_RATE, peak=(),
                               peak_weight: float = DEFAULT_PEAK_WEIGHT, angle_limit: float = DEFAULT_ANGLE_LIMIT,
-                              start_gain: StateFeedback | None = None, phases=(),
+                              start_gain: StateFeedback | None = None, phases=DEFAULT_PHASES,
                               phase_spacing: float = PHASE_NODE_SPACING) -> StateFeedback:
     """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
     NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked

@@ -479,7 +479,7 @@ def cmd_design(args) -> int:
             peak_weight=LD.DEFAULT_PEAK_WEIGHT if args.peak_weight is None else args.peak_weight,
             angle_limit=LD.DEFAULT_ANGLE_LIMIT if args.angle_limit is None else math.radians(args.angle_limit),
             start_gain=None if args.warm_start is None else load_controller(args.warm_start),
-            phases=() if args.phases is None else (tuple(args.phases) or LD.DEFAULT_PHASES))
+            phases=LD.DEFAULT_PHASES if args.phases is None else tuple(args.phases))
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -952,7 +952,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
     d.add_argument("--phases", type=float, nargs="*", default=None, metavar="FRACTION",
                    help="lqr --delay-range: the nominal plant's maps at these other sampling phases (fractions of the "
-                        "wingbeat) join the design maps, at delays 1.75 ms apart; no values: 0.25 0.5 0.75")
+                        "wingbeat) join the design maps, at delays 1.75 ms apart (default 0.25 0.5 0.75; no values: "
+                        "phase 0 only)")
     d.add_argument("--warm-start", default=None, metavar="FILE",
                    help="lqr --delay-range: start the descent from this controller file's gain (same internal "
                         "states: an earlier lqr --delay-range design of the same range and integrators)")

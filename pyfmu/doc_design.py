@@ -774,6 +774,9 @@ def values() -> dict[str, float]:
         "delays_effort": LD.DEFAULT_RANGE_EFFORT, "delays_seed": LD.DEFAULT_SEED,
         "delays_remainder": LD.DEFAULT_REMAINDER_SAMPLES, "delays_dominant": LD.DEFAULT_DOMINANT,
         "delays_node_ms": LD.NODE_SPACING * 1e3, "delays_decay_rate": LD.DEFAULT_RANGE_DECAY_RATE,
+        "delays_phases": LD.DEFAULT_PHASES[0], "delays_phase_node_ms": LD.PHASE_NODE_SPACING * 1e3,
+        "delays_peak_horizon": LD.DEFAULT_HORIZON, "delays_peak_weight": LD.DEFAULT_PEAK_WEIGHT,
+        "delays_angle_limit_deg": math.degrees(LD.DEFAULT_ANGLE_LIMIT),
     }
     out.update({"orbit_u_mm_s": orbit["u"] * 1e3, "orbit_theta_deg": math.degrees(orbit["theta"]),
                 "orbit_q": orbit["q"], "orbit_w_mm_s": orbit["w"] * 1e3, "wingbeats": WINGBEATS})

@@ -442,6 +442,9 @@ def cmd_design(args) -> int:
     elif given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled) "
                          "or of lqr --delay-range")
+    lqr_only = [n for n in given if n in ("--peak", "--peak-weight", "--angle-limit", "--warm-start", "--phases")]
+    if on_maps and lqr_only:
+        raise ValueError(f"{', '.join(lqr_only)}: options of lqr --delay-range, not of the robust design on the maps")
     if on_maps:
         from design.robust_maps import robust_polytope
         from pyfmu.polytope import map_family

@@ -165,3 +165,17 @@ def test_a_start_unstable_at_a_node_is_discounted_into_a_stable_design(maps):
     assert ctrl.certificate["start_effort"] == "warm start"
     for d in NODES_MS:
         assert _radius(ctrl, maps[d]) < 1
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["design", "lqr", "--phases", "0.5"], "--phases: options of the robust design on the maps"),
+    (["design", "lqr", "--peak"], "--peak: options of the robust design on the maps"),
+    (["design", "robust", "--model", "sampled", "--warm-start", "x.json"], "--warm-start: options of lqr --delay-range"),
+])
+def test_cli_delay_range_options_elsewhere_are_refused(argv, message, capsys):
+    """The delay-range design's options are not silently ignored by another design: exit 2 and a
+    line naming the option."""
+    from pyfmu.cli import main
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

@@ -351,9 +351,10 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         "slowest_decay_rate": -math.log(max(radii + check_radii)) / T,
         **({"maps": info} if info else {}),
         **({"peak_penalty": peak_record} if peak_record else {}),
-        "proved": "stability of the linear sampled loop (spectral radius below one) at each delay node and check "
-                  "delay, on the numbers; not between them, not on the nonlinear FMU",
-        "sampled": "other delays, the declared parameters, the sampling phase, large perturbations, saturation: "
+        "proved": "stability of the linear sampled loop (spectral radius below one) at each map (delay node, "
+                  "vertex, drawn plant, sampling phase) and check map, on the numbers; not between them, not on the "
+                  "nonlinear FMU",
+        "sampled": "other delays, the declared parameters, other sampling phases, large perturbations, saturation: "
                    "the campaign (docs/campaign.md)",
     }
     ctrl = to_state_feedback(sm0, K_s, internal, "lqr_delays", T, internal.delay if delay is None else float(delay),

@@ -437,7 +437,9 @@ def cmd_design(args) -> int:
     maps_options = {"--dominant": args.dominant, "--delay-range": args.delay_range,
                      "--remainder-samples": args.remainder_samples, "--remainder": args.remainder,
                      "--seed": args.seed, "--no-input-limits": args.no_input_limits or None,
-                     "--lyapunov": args.lyapunov}
+                     "--lyapunov": args.lyapunov,
+                     "--peak": args.peak, "--peak-weight": args.peak_weight, "--angle-limit": args.angle_limit,
+                     "--warm-start": args.warm_start, "--phases": args.phases}
     given = [name for name, value in maps_options.items() if value is not None]
     on_maps = args.method == "robust" and model == "sampled"
     if args.bound != "narrow" and (args.method not in ("hinf", "hinfsyn", "peak", "robust") or args.disturbance_fraction
@@ -448,13 +450,18 @@ def cmd_design(args) -> int:
     # lqr --delay-range: one gain over the maps at the delay nodes and the declared parameters
     over_delays = args.method == "lqr" and args.delay_range is not None
     if over_delays:
-        wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed")]
+        wrong = [n for n in given if n not in ("--delay-range", "--dominant", "--remainder-samples", "--seed",
+                                               "--peak", "--peak-weight", "--angle-limit", "--warm-start",
+                                               "--phases")]
         if wrong or args.continuous or model != "sampled" or args.sample_time:
             raise ValueError("lqr --delay-range: on the one-wingbeat maps only (no --continuous, --model averaged, "
                              f"--sample-time{', ' + ', '.join(wrong) if wrong else ''})")
     elif given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled) "
                          "or of lqr --delay-range")
+    lqr_only = [n for n in given if n in ("--peak", "--peak-weight", "--angle-limit", "--warm-start", "--phases")]
+    if on_maps and lqr_only:
+        raise ValueError(f"{', '.join(lqr_only)}: options of lqr --delay-range, not of the robust design on the maps")
     if on_maps:
         from design.robust_maps import robust_polytope
         from pyfmu.polytope import map_family
@@ -476,6 +483,7 @@ def cmd_design(args) -> int:
         pass                    # designed above, on the family of maps
     elif over_delays:
         from design import lqr_delays as LD
+        from design.controller import load_controller
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
         if args.integral:
@@ -487,7 +495,12 @@ def cmd_design(args) -> int:
             seed=LD.DEFAULT_SEED if args.seed is None else args.seed,
             effort=LD.DEFAULT_RANGE_EFFORT if args.effort is None else args.effort, integral=integral,
             integral_time=DEFAULT_INTEGRAL_TIME if args.integral_time is None else args.integral_time,
-            decay_rate=LD.DEFAULT_RANGE_DECAY_RATE if args.decay_rate is None else args.decay_rate)
+            decay_rate=LD.DEFAULT_RANGE_DECAY_RATE if args.decay_rate is None else args.decay_rate,
+            peak=() if args.peak is None else (tuple(args.peak) or LD.DEFAULT_PEAK_SCENARIOS),
+            peak_weight=LD.DEFAULT_PEAK_WEIGHT if args.peak_weight is None else args.peak_weight,
+            angle_limit=LD.DEFAULT_ANGLE_LIMIT if args.angle_limit is None else math.radians(args.angle_limit),
+            start_gain=None if args.warm_start is None else load_controller(args.warm_start),
+            phases=LD.DEFAULT_PHASES if args.phases is None else tuple(args.phases))
     elif args.method == "lqr":
         from design.lqr import DEFAULT_INTEGRAL_TIME, INTEGRAL_SETS
         integral = ()
@@ -548,6 +561,12 @@ def cmd_design(args) -> int:
         from design.verify import with_orbit_reference
         a = analysis.analysis(args.species)
         with_orbit_reference(ctrl, a.fmu, a.species.wing_length)
+    if args.anti_windup:
+        from design.antiwindup import with_anti_windup
+        from design.controller import StateFeedback
+        if not isinstance(ctrl, StateFeedback) or not ctrl.n_internal:
+            raise ValueError("--anti-windup: for a state-feedback design with internal states (a discrete lqr)")
+        with_anti_windup(ctrl)
     out = ctrl.to_dict()
     if args.out:
         ctrl.save(args.out)
@@ -578,11 +597,22 @@ def cmd_design(args) -> int:
         print(f"# one gain over {len(cert['node_delays_s'])} maps (the nominal plant at "
               f"{', '.join(f'{d * 1e3:.1f}' for d in maps.get('nominal_delay_nodes_s', []))} ms"
               + (f"; {fam['vertices']} vertices of {', '.join(fam['dominant'])} at the delay nodes and "
-                 f"{fam['drawn_plants']} drawn plants (seed {fam['seed']})" if fam else "") + ")")
+                 f"{fam['drawn_plants']} drawn plants (seed {fam['seed']})" if fam else "")
+              + (f"; the nominal plant at sampling phases {', '.join(f'{x:g}' for x in maps['phase_maps']['phases'])} "
+                 f"at {', '.join(f'{d * 1e3:.2f}' for d in maps['phase_maps']['node_delays_s'])} ms"
+                 if maps.get("phase_maps") else "") + ")")
         print(f"# closed loop spectral radius {cert['value']:.4f} at the maps (worst), "
               f"{max(cert['check_spectral_radius'], default=float('nan')):.4f} at {len(cert['check_delays_s'])} check "
               f"maps; internal delay {cert['internal_delay_s'] * 1e3:.2f} ms; cost {cert['start_cost']:.4g} -> "
-              f"{cert['cost']:.4g} (started from the LQR with effort {cert['start_effort']:g})")
+              f"{cert['cost']:.4g} (started from "
+              + (f"the LQR with effort {cert['start_effort']:g})" if not isinstance(cert['start_effort'], str)
+                 else "the warm start)"))
+        pp = cert.get("peak_penalty")
+        if pp:
+            print(f"# peak penalty {pp['penalty']:.4g} (weight {pp['weight']:g}, angles beyond {pp['angle_limit_deg']:g} deg, "
+                  f"{pp['horizon_periods']} periods); on the node maps, linear: "
+                  + "; ".join(f"{k} peak angle {v['peak_angle_deg']:.0f} deg, inputs {v['peak_input_fraction_of_margin']:.2f} of margin"
+                              for k, v in pp["scenarios"].items()))
         if args.out:
             print(f"wrote {args.out}")
         return 0
@@ -911,6 +941,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="sensing-plus-actuation delay [s] (default 5 ms)")
     d.add_argument("--continuous", action="store_true", help="continuous-time design (no delay)")
     d.add_argument("--effort", type=positive_float, default=None, help="control-effort weight (> 0) on the Bryson-scaled problem (default: 1 for lqr and hinfsyn, 10 for hinf)")
+    d.add_argument("--anti-windup", action="store_true",
+                   help="lqr (discrete): write the file's anti_windup (design.antiwindup: the command model fed the "
+                        "clipped commands, back-calculation on the integrators)")
     d.add_argument("--integral", nargs="?", const="x,y,z", default=None, metavar="STATES",
                    help="lqr: integral action on these states, comma-separated, or 'position' (x,y,z) or 'attitude' "
                         "(theta,psi: the angles the controls can hold; removes the drawn plants' trim offsets, "
@@ -930,6 +963,21 @@ def make_parser() -> argparse.ArgumentParser:
                         "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
                         "parameters (--dominant, default 2; --remainder-samples, default 12; --seed, default 3; "
                         "effort default 30, --decay-rate default 8; design.lqr_delays; several minutes)")
+    d.add_argument("--peak", nargs="*", default=None, metavar="SCENARIO",
+                   help="lqr --delay-range: a peak penalty on the linear responses of the node maps to verify's "
+                        "scenarios (angles beyond --angle-limit, commands beyond the kinematic limits); no names: "
+                        "roll_torque_step pitch_torque_step yaw_torque_sine roll100 pitch40 (design.lqr_delays)")
+    d.add_argument("--peak-weight", type=positive_float, default=None, metavar="W",
+                   help="lqr --delay-range --peak: the penalty's weight beside the LQR cost (default 100)")
+    d.add_argument("--angle-limit", type=positive_float, default=None, metavar="DEG",
+                   help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
+    d.add_argument("--phases", type=float, nargs="*", default=None, metavar="FRACTION",
+                   help="lqr --delay-range: the nominal plant's maps at these other sampling phases (fractions of the "
+                        "wingbeat) join the design maps, at delays 1.75 ms apart (default 0.25 0.5 0.75; no values: "
+                        "phase 0 only)")
+    d.add_argument("--warm-start", default=None, metavar="FILE",
+                   help="lqr --delay-range: start the descent from this controller file's gain (same internal "
+                        "states: an earlier lqr --delay-range design of the same range and integrators)")
     d.add_argument("--remainder-samples", type=int, default=None, metavar="N",
                    help="robust (sampled): plants drawn from the declared distributions for the remainder (default 8)")
     d.add_argument("--remainder", choices=("points", "ball"), default=None,

@@ -154,9 +154,6 @@ class _Block:
         nb, mb = len(states), len(inputs)
         nf = nb - nfree
         self.states, self.inputs, self.nfree, self.lyapunov = states, inputs, nfree, lyapunov
-        if delta > 0 and lyapunov != "common":
-            raise DesignError("robust: the norm-bounded remainder (remainder_as='ball') is for one common "
-                              "Lyapunov function (lyapunov='common')")
         self.t = cp.Variable()
         t, I = self.t, np.eye(nb)
         self.base = [t <= 1.0]

@@ -223,6 +223,14 @@ def test_certificate_holds_on_the_hull_of_the_vertices_built_independently(famil
         assert least > 0 and radius < 1, (a, least, radius)
 
 
+def test_the_remainder_ball_needs_one_common_lyapunov_function(family):
+    """Petersen's lemma is written for one X: the ball with a P per map is refused up front,
+    naming the option to use."""
+    from design.lqr import DesignError
+    with pytest.raises(DesignError, match="remainder_as='ball'.*lyapunov='common'"):
+        robust_polytope([v.plant for v in family.vertices], nominal=family.nominal.plant, remainder_as="ball")
+
+
 def test_contraction_by_hand():
     """|X^-1/2 A X^1/2|: A = [[0, c], [0, 0]] in X = diag(1, s^2) shrinks V by c s per period,
     whatever X is for A = a I."""

@@ -466,9 +466,10 @@ Status instance_do_step(Instance *inst, FmiFunction fn, double current, double h
 
 static Snapshot *as_snapshot(void *state) { return state && ((Snapshot *)state)->tag == SNAPSHOT_TAG ? (Snapshot *)state : NULL; }
 
-Status instance_get_fmu_state(Instance *inst, FmiFunction fn, void **state)
+/* Into *state (an FMU state of this FMU, overwritten, or NULL: a new one) the instance's interface
+ * with the given mode, prepared flag and model data. */
+static Status store_snapshot(Instance *inst, FmiFunction fn, void **state, int mode, int prepared, const ModelData *d)
 {
-    if (!state) return instance_error(inst, fn, "NULL FMUstate pointer");
     Snapshot *s = NULL;
     if (*state) {
         s = as_snapshot(*state);
@@ -478,11 +479,17 @@ Status instance_get_fmu_state(Instance *inst, FmiFunction fn, void **state)
         if (!s) return instance_error(inst, fn, "out of memory");
     }
     s->interface = inst->interface;
-    s->mode = inst->mode;
-    s->prepared = inst->prepared;
-    s->d = inst->d;
+    s->mode = mode;
+    s->prepared = prepared;
+    s->d = *d;
     *state = s;
     return STATUS_OK;
+}
+
+Status instance_get_fmu_state(Instance *inst, FmiFunction fn, void **state)
+{
+    if (!state) return instance_error(inst, fn, "NULL FMUstate pointer");
+    return store_snapshot(inst, fn, state, inst->mode, inst->prepared, &inst->d);
 }
 
 Status instance_set_fmu_state(Instance *inst, FmiFunction fn, void *state)
@@ -591,18 +598,5 @@ Status instance_deserialize(Instance *inst, FmiFunction fn, const unsigned char 
     ModelMessage m;
     if (model_check_snapshot(&check, &m)) return instance_error(inst, fn, "corrupted state: %s", m.text);
     if (tmp.prepared && model_check_prepared(&tmp.d, &m)) return instance_error(inst, fn, "corrupted state: %s", m.text);
-    Snapshot *s = NULL;
-    if (*state) {
-        s = as_snapshot(*state);
-        if (!s) return instance_error(inst, fn, "*FMUstate is neither NULL nor an FMU state of this FMU");
-    } else {
-        s = new_snapshot(inst);
-        if (!s) return instance_error(inst, fn, "out of memory");
-    }
-    s->interface = inst->interface;
-    s->mode = tmp.mode;
-    s->prepared = tmp.prepared;
-    s->d = tmp.d;
-    *state = s;
-    return STATUS_OK;
+    return store_snapshot(inst, fn, state, tmp.mode, tmp.prepared, &tmp.d);
 }

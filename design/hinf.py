@@ -14,8 +14,8 @@ their tolerances) and the control effort (scaled by the control ranges).  Minimi
 blocks (``design.lmitools.decoupled_blocks``: longitudinal and lateral, and on the averaged
 model heave apart); the closed loop of a block-diagonal gain is block-diagonal, its norm the
 largest of the blocks', so each block is solved alone (Clarabel's cost grows steeply with the
-LMI's size).  First each block's least gamma, by one interior-point solve (gamma enters the LMI
-linearly, so no bisection is needed); the optimum of the whole is the largest.  Then, at
+LMI's size).  First each block's least gamma with X <= X_CAP I, by one interior-point solve
+(gamma enters the LMI linearly, so no bisection is needed); the optimum of the whole is the largest.  Then, at
 gamma = (1 + GAMMA_MARGIN) times it, each block's solution with the largest margin (solved to
 status optimal).  A result counts only with the certificate checked afterwards: the
 eigenvalues of each block's LMI, and on the whole model (with the coupling entries the blocks
@@ -77,6 +77,12 @@ DEFAULT_EFFORT = 10.0
 # The delivered gamma is this fraction above the optimal one: the centred solution there has
 # well-conditioned gains, and its achieved norm lies between the optimum and gamma.
 GAMMA_MARGIN = 0.005
+# Bound on X (the scaled problem's, X <= X_CAP I) in both solves: the least gamma is the
+# optimum over the same set the margin is then maximized on.  Unbounded, the infimum is
+# approached as X grows without bound, where the solver stops at a point that moves with
+# perturbations of the plant of 1e-13 (gamma 1.942 or 1.913 for Drosophila's sampled map), and
+# the second solve at (1 + GAMMA_MARGIN) times it could then find no margin at all.
+X_CAP = 1e3
 
 
 def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound=None, tolerance=None,
@@ -125,8 +131,11 @@ def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound
         nb = len(b.states)
         X, W, gamma = cp.Variable((nb, nb), symmetric=True), cp.Variable((len(b.inputs), nb)), cp.Variable()
         L = block_lmi(b, X, W, gamma)
-        first = cp.Problem(cp.Minimize(gamma), [L >> eps * np.eye(L.shape[0]), X >> eps * np.eye(nb)])
-        used = solve(first, solver, options=CLARABEL_1E7)
+        first = cp.Problem(cp.Minimize(gamma), [L >> eps * np.eye(L.shape[0]), X >> eps * np.eye(nb),
+                                              X << X_CAP * np.eye(nb)])
+        # an inaccurate end counts: the second solve and the certificate check it on the numbers
+        used = solve(first, solver, options=CLARABEL_1E7,
+                     accept_inaccurate=lambda: gamma.value is not None and np.isfinite(gamma.value))
         if used is None or gamma.value is None:
             raise DesignError(f"hinf: the bounded-real LMI of block {b.label(plant.states)} is infeasible (status "
                               f"{first.status}): no state feedback reaches a finite gamma with these scalings")
@@ -144,7 +153,7 @@ def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound
         X, W, t = cp.Variable((nb, nb), symmetric=True), cp.Variable((len(b.inputs), nb)), cp.Variable()
         L = block_lmi(b, X, W, g)
         second = cp.Problem(cp.Maximize(t), [L >> t * np.eye(L.shape[0]), X >> t * np.eye(nb),
-                                             X << 1e3 * np.eye(nb), t <= 1.0])
+                                             X << X_CAP * np.eye(nb), t <= 1.0])
         used = solve(second, solver, options=CLARABEL_1E7)
         if used is None or t.value is None or not t.value > 0:
             raise DesignError(f"hinf: no certified solution of block {b.label(plant.states)} at gamma = {g:.4g} "

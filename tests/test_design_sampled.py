@@ -118,6 +118,22 @@ def test_hinf_gamma_is_reproducible(plant, period, bound):
     assert a == pytest.approx(b, rel=1e-4)
 
 
+def test_hinf_on_the_map_survives_the_maps_own_noise(sampled_plant, hinf_sampled, bound):
+    """The map comes from finite differences of FMU runs, so roundoff in the FMU moves its entries
+    by about 1e-7 relative (a cheaper sin and cos, 5e-13 in the states, moved the lateral block's
+    least gamma from 1.942 to 1.914 and then the design found no margin at 1.005 times it).  At
+    five such perturbations the design must still be certified, with the same least gamma."""
+    def perturbed(seed):
+        rng = np.random.default_rng(seed)
+        return dataclasses.replace(sampled_plant, **{
+            k: getattr(sampled_plant, k) * (1 + 1e-7 * rng.standard_normal(getattr(sampled_plant, k).shape))
+            for k in ("Phi", "Phi_lag", "Gamma_first", "Gamma_second", "Gamma_w")})
+    base = hinf_sampled.certificate["gamma_optimal"]
+    for seed in range(5):
+        cert = hinf(perturbed(seed), sampled_plant.sample_time, delay=DELAY, disturbance_bound=bound).certificate
+        assert cert["gamma_optimal"] == pytest.approx(base, rel=1e-4), seed
+
+
 def test_hinfsyn_on_the_map_reports_its_own_stability(hinfsyn_sampled):
     cert = hinfsyn_sampled.certificate
     rho_c = float(np.max(np.abs(np.linalg.eigvals(hinfsyn_sampled.Ac))))

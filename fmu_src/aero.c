@@ -142,20 +142,17 @@ void coefficient_table_init(CoefficientTable *tab)
     }
 }
 
-/* The interval of t and the local variable u in [-1, 1] */
+/* The interval of t in the table and the local variable u in [-1, 1] */
 static int table_locate(const CoefficientTable *tab, double t, double *u)
 {
-    double x;
-    int base, n;
-    if (t < tab->t_low) { x = t * tab->scale_taper; base = 0; n = COEF_TAPER_INTERVALS; }
-    else if (t <= tab->t_high) {
-        x = (t - tab->t_low) * tab->scale_mid; base = COEF_TAPER_INTERVALS; n = COEF_MID_INTERVALS;
-    } else {
-        x = (t - tab->t_high) * tab->scale_taper; base = COEF_TAPER_INTERVALS + COEF_MID_INTERVALS;
-        n = COEF_TAPER_INTERVALS;
-    }
-    if (!(x >= 0.0)) x = 0.0;   /* NaN (a diverged state): any piece, the force is NaN anyway */
-    int i = x < n ? (int)x : n - 1;
+    const int low = t < tab->t_low, high = t > tab->t_high;
+    const double start = low ? 0.0 : (high ? tab->t_high : tab->t_low);
+    const double scale = low || high ? tab->scale_taper : tab->scale_mid;
+    const int base = low ? 0 : (high ? COEF_TAPER_INTERVALS + COEF_MID_INTERVALS : COEF_TAPER_INTERVALS);
+    const double last = (low || high ? COEF_TAPER_INTERVALS : COEF_MID_INTERVALS) - 1;
+    double x = (t - start) * scale;
+    x = x > 0.0 ? x : 0.0;   /* (also NaN, a diverged state: any piece, the force is NaN anyway) */
+    const int i = (int)(x < last ? x : last);
     *u = 2.0 * (x - i) - 1.0;
     return base + i;
 }
@@ -170,10 +167,13 @@ static double estrin7(const double *c, int s, double u)
     return (p01 + p23 * u2) + (p45 + p67 * u2) * u4;
 }
 
-/* C_L and C_D of piece i at u.  Where the compiler has vectors of two doubles, both at once
- * (C_L and C_D interleaved in the table): the same operations in each lane as estrin7's. */
+/* Where the compiler has vectors of two doubles (pair), the blade elements' polynomials and
+ * sums use them: the same operations in each lane as the scalar code's, so the results do not
+ * depend on which is compiled. */
 #if defined(__GNUC__) && defined(__SSE2__)
+#define AERO_PAIRS 1
 typedef double pair __attribute__((vector_size(16)));
+
 static pair load_pair(const double *p)
 {
     pair v;
@@ -181,6 +181,11 @@ static pair load_pair(const double *p)
     return v;
 }
 
+#endif
+
+/* C_L and C_D of piece i at u.  With pairs both at once (C_L and C_D interleaved in the
+ * table): the same operations in each lane as estrin7's. */
+#ifdef AERO_PAIRS
 static void table_lift_drag(const CoefficientTable *tab, int i, double u, double *cl, double *cd)
 {
     const double *c = &tab->lift_drag[i][0][0];
@@ -222,26 +227,28 @@ void wing_loads(int side, const WingState *ws, const double hinge[3], const doub
                 const double omega[3], double rho, const BladeElements *be, const CoefficientTable *coef,
                 const UnsteadyTerms *ut, double force[3], double torque[3])
 {
-    const double sp = ws->stroke_sin, cp = ws->stroke_cos;
-    const double span[3] = {sp, side * cp, 0.0};            /* e_s, hinge to tip */
-    const double tangent[3] = {cp, -side * sp, 0.0};        /* e_t = d e_s / d phi */
+    /* The wing's axes; span and tangent lie in the stroke plane (z = 0), and the products with
+     * their zero components, which add only zeros, are left out below. */
+    const double sd = side, sp = ws->stroke_sin, cp = ws->stroke_cos;
+    const double span[3] = {sp, sd * cp, 0.0};              /* e_s, hinge to tip */
+    const double tangent[3] = {cp, -sd * sp, 0.0};          /* e_t = d e_s / d phi */
     const double ce = ws->rotation_cos, se = ws->rotation_sin;
     const double chord[3] = {ce * tangent[0], ce * tangent[1], -se}; /* trailing to leading edge */
-    double normal[3];
-    cross(span, chord, normal);
+    const double normal[3] = {span[1] * chord[2], -(span[0] * chord[2]), span[0] * chord[1] - span[1] * chord[0]};
 
     /* V(r) = a + r b relative to the air (the wake proxy moves the air against the stroke) */
-    double a[3], b[3], t[3], omega_span[3];
+    double a[3], t[3];
     cross(omega, hinge, t);
     for (int k = 0; k < 3; k++) a[k] = velocity[k] + t[k];
-    cross(omega, span, omega_span);
-    for (int k = 0; k < 3; k++) b[k] = omega_span[k] + (ws->stroke_rate + ut->wake_rate) * tangent[k];
+    const double omega_span[3] = {-(omega[2] * span[1]), omega[2] * span[0], omega[0] * span[1] - omega[1] * span[0]};
+    const double rate = ws->stroke_rate + ut->wake_rate;
+    const double b[3] = {omega_span[0] + rate * tangent[0], omega_span[1] + rate * tangent[1], omega_span[2]};
     const double ac = dot(a, chord), an = dot(a, normal);
     const double bc = dot(b, chord), bn = dot(b, normal);
 
     /* The wing turns relative to the body at Omega = phidot k + side etadot e_s, k = -side e_z
      * (k x e_s = e_t, and e_s x c = side dc/deta).  Its angular velocity about the span:   */
-    const double omega_s = side * ws->rotation_rate + dot(omega, span);
+    const double omega_s = side * ws->rotation_rate + (omega[0] * span[0] + omega[1] * span[1]);
     const double rot_k = ut->rotational_coefficient * rho * omega_s;
     /* Added mass (Kirchhoff): each strip carries the fluid impulse P = m v_n n, m = rho pi c^2/4
      * dr, v_n = (a + r b_w) . n + (x0 - 1/2) c omega_s the normal velocity of its mid-chord
@@ -262,46 +269,64 @@ void wing_loads(int side, const WingState *ws, const double hinge[3], const doub
         v1 = dot(omega_span, normal) + ws->stroke_rate * dot(tangent, normal);
         v2 = (ut->pitch_axis - 0.5) * omega_s;
     }
-    const double am_k = 0.25 * M_PI * rho;
-    double Sa = 0.0, Sra = 0.0, Sv = 0.0, Srv = 0.0;   /* sums of m a_n, m r a_n, m v_n, m r v_n */
-
-    /* every element's velocity in the chord/normal basis, its speed and
-     * t = |V_n| / (|V_c| + |V_n|), which gives alpha without atan2 (a loop the compiler vectorizes) */
+    /* Every element's velocity in the chord/normal basis, its speed, its dynamic pressure
+     * factor k and t = |V_n| / (|V_c| + |V_n|), which gives alpha without atan2 (0 where the
+     * element is at rest: its k = 0).  The element loops are split so that all but the table
+     * lookups vectorize: no branches, and every sum in the order of the elements. */
     const int n = be->n;
-    double vc[MAX_BLADE_ELEMENTS], vn[MAX_BLADE_ELEMENTS], speed[MAX_BLADE_ELEMENTS], tan_ratio[MAX_BLADE_ELEMENTS];
+    double vc[MAX_BLADE_ELEMENTS], vn[MAX_BLADE_ELEMENTS], speed[MAX_BLADE_ELEMENTS], k[MAX_BLADE_ELEMENTS];
+    double tr[MAX_BLADE_ELEMENTS], u[MAX_BLADE_ELEMENTS];
+    int piece[MAX_BLADE_ELEMENTS];
+    double cl[MAX_BLADE_ELEMENTS], cd[MAX_BLADE_ELEMENTS], e[MAX_BLADE_ELEMENTS][2];
+    const double half_rho = 0.5 * rho;
     for (int i = 0; i < n; i++) {
         const double r = be->radius[i];
         const double c = ac + r * bc, nn = an + r * bn, sum = fabs(c) + fabs(nn);
         vc[i] = c;
         vn[i] = nn;
         speed[i] = sqrt(c * c + nn * nn);
-        tan_ratio[i] = sum > 0.0 ? fabs(nn) / sum : 0.0;
+        k[i] = half_rho * be->area[i] * speed[i];
+        tr[i] = fabs(nn) / (sum + (sum == 0.0));   /* (a division in every lane, never 0 / 0) */
     }
+    for (int i = 0; i < n; i++) {
+        piece[i] = table_locate(coef, tr[i], &u[i]);
+        table_lift_drag(coef, piece[i], u[i], &cl[i], &cd[i]);
+    }
+    /* the element forces along chord and normal */
+    for (int i = 0; i < n; i++) {
+        const double lift = vc[i] * vn[i] >= 0.0 ? cl[i] : -cl[i];   /* which side the leading edge is */
+        e[i][0] = k[i] * (lift * vn[i] - cd[i] * vc[i]);
+        e[i][1] = k[i] * (-lift * vc[i] - cd[i] * vn[i]);
+    }
+    if (rot_k != 0.0)
+        for (int i = 0; i < n; i++)
+            e[i][1] += rot_k * be->chord[i] * be->area[i] * speed[i] * (vc[i] >= 0.0 ? 1.0 : -1.0)
+                       * table_rotational(coef, piece[i], u[i]);
 
-    /* sums of element forces along chord and normal, and of their first moments in r */
+    /* sums of the element forces (fc, fn), and of their first moments in r */
+#ifdef AERO_PAIRS
+    pair sum = {0.0, 0.0}, moment = {0.0, 0.0};
+    for (int i = 0; i < n; i++) {
+        const pair ei = load_pair(e[i]), r = {be->radius[i], be->radius[i]};
+        sum += ei;
+        moment += r * ei;
+    }
+    const double fc = sum[0], fn = sum[1], rfc = moment[0], rfn = moment[1];
+#else
     double fc = 0.0, fn = 0.0, rfc = 0.0, rfn = 0.0;
     for (int i = 0; i < n; i++) {
         const double r = be->radius[i];
-        double ec = 0.0, en = 0.0;
-        if (speed[i] > 0.0) {
-            double u, cl, cd;
-            const int piece = table_locate(coef, tan_ratio[i], &u);
-            table_lift_drag(coef, piece, u, &cl, &cd);
-            const double sigma = (vc[i] * vn[i] >= 0.0) ? 1.0 : -1.0; /* which side the leading edge is */
-            const double lift = sigma * cl;
-            const double k = 0.5 * rho * be->area[i] * speed[i];
-            ec = k * (lift * vn[i] - cd * vc[i]);
-            en = k * (-lift * vc[i] - cd * vn[i]);
-            if (rot_k != 0.0)
-                en += rot_k * be->chord[i] * be->area[i] * speed[i] * (vc[i] >= 0.0 ? 1.0 : -1.0)
-                      * table_rotational(coef, piece, u);
-        }
-        if (ut->added_mass) {
-            const double m = am_k * be->chord[i] * be->area[i];
+        fc += e[i][0]; fn += e[i][1]; rfc += r * e[i][0]; rfn += r * e[i][1];
+    }
+#endif
+    double Sa = 0.0, Sra = 0.0, Sv = 0.0, Srv = 0.0;   /* sums of m a_n, m r a_n, m v_n, m r v_n */
+    if (ut->added_mass) {
+        const double am_k = 0.25 * M_PI * rho;
+        for (int i = 0; i < n; i++) {
+            const double r = be->radius[i], m = am_k * be->chord[i] * be->area[i];
             const double acc = m * (A0 + r * A1 + be->chord[i] * A2), vel = m * (v0 + r * v1 + be->chord[i] * v2);
             Sa += acc; Sra += r * acc; Sv += vel; Srv += r * vel;
         }
-        fc += ec; fn += en; rfc += r * ec; rfn += r * en;
     }
 
     /* torque about the CG: hinge x F + sum r e_s x (ec c + en n), e_s x c = n, e_s x n = -c */

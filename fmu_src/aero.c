@@ -145,14 +145,21 @@ void coefficient_table_init(CoefficientTable *tab)
 /* The interval of t in the table and the local variable u in [-1, 1] */
 static int table_locate(const CoefficientTable *tab, double t, double *u)
 {
-    const int low = t < tab->t_low, high = t > tab->t_high;
-    const double start = low ? 0.0 : (high ? tab->t_high : tab->t_low);
-    const double scale = low || high ? tab->scale_taper : tab->scale_mid;
-    const int base = low ? 0 : (high ? COEF_TAPER_INTERVALS + COEF_MID_INTERVALS : COEF_TAPER_INTERVALS);
-    const double last = (low || high ? COEF_TAPER_INTERVALS : COEF_MID_INTERVALS) - 1;
-    double x = (t - start) * scale;
-    x = x > 0.0 ? x : 0.0;   /* (also NaN, a diverged state: any piece, the force is NaN anyway) */
-    const int i = (int)(x < last ? x : last);
+    double x;
+    int base, last;
+    if (t >= tab->t_low && t <= tab->t_high) {   /* between the tapers: most elements */
+        x = (t - tab->t_low) * tab->scale_mid;
+        base = COEF_TAPER_INTERVALS;
+        last = COEF_MID_INTERVALS - 1;
+    } else {
+        const int high = t > tab->t_high;
+        x = (high ? t - tab->t_high : t) * tab->scale_taper;
+        base = high ? COEF_TAPER_INTERVALS + COEF_MID_INTERVALS : 0;
+        last = COEF_TAPER_INTERVALS - 1;
+        if (!(x >= 0.0)) x = 0.0;   /* NaN (a diverged state): any piece, the force is NaN anyway */
+    }
+    int i = (int)x;
+    if (i > last) i = last;
     *u = 2.0 * (x - i) - 1.0;
     return base + i;
 }

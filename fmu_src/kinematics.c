@@ -13,7 +13,8 @@
 #define TWO_PI_HI 6.283185243606567       /* 0x1.921fb5p+2 */
 #define TWO_PI_LO 6.357301884918343e-08   /* 0x1.110b46p-24 */
 
-double fmod_two_pi(double x)
+/* fmod(x, TWO_PI) to the bit, with less work than the library's */
+static double fmod_two_pi(double x)
 {
     /* x - n 2 pi with n = trunc(x / 2 pi): n TWO_PI_HI and n TWO_PI_LO are exact for |n| < 2^28, and so
      * is x - n TWO_PI_HI (x and n TWO_PI_HI agree in their leading bits), and the remainder itself is

@@ -38,9 +38,6 @@ typedef struct {
 
 WingPhase wing_phase(double phase, double phase_rate, double phase_accel);
 
-/* fmod(x, 2 pi) with 2 pi = 6.283185307179586, to the bit, but cheaper than the library's. */
-double fmod_two_pi(double x);
-
 /* rotation_duration and rotation_phase as fractions of the wingbeat period (constant). */
 WingState wing_kinematics(const WingCommand *cmd, const WingPhase *phase, double rotation_duration,
                           double rotation_phase);

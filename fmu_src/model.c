@@ -376,11 +376,11 @@ static int wings_kinematics(const ModelData *d, const double *xs, const double *
     const WingPhase phase = wing_phase(xs[S_wing_phase], phase_rate, TWO_PI * dxs[S_frequency_filtered]);
     const int alike = same_commands(d->real, xs);
     for (int right = 0; right < 2; right++) {
-        const WingCommand cmd = wing_command(xs, dxs, right, inv_tau);
         if (right && alike) {
             ws[1] = ws[0];
             wake[1] = wake[0];
         } else {
+            const WingCommand cmd = wing_command(xs, dxs, right, inv_tau);
             ws[right] = wing_kinematics(&cmd, &phase, R_(d, rotation_duration), R_(d, rotation_phase));
             wake[right] = wake_rate(d, xs, cmd.amplitude, phase_rate);
         }

@@ -36,11 +36,12 @@ static double fmod_two_pi(double x)
 #define PIO2_LO 6.077100506506192e-11    /* 0x1.0b4611a626331p-34 */
 #define SIN_COS_LIMIT 1048576.0   /* |x| below which sin_cos reduces x itself */
 
-/* sin x and cos x together, each within about an ulp.  x is reduced to r in about
- * [-pi/4, pi/4] by a multiple n of pi/2, exactly up to PIO2_LO's rounding (n PIO2_HI is exact
- * for |n| < 2^20, and x - n PIO2_HI too), and sin r, cos r are their Taylor series to r^17 and
- * r^16 (the next terms are below 1e-19 and 1e-17 ulp).  About half the work of the library's
- * sin and cos, and the same numbers with every C library; beyond SIN_COS_LIMIT the library's. */
+/* sin x and cos x together, within 1.5 ulp, and 1.2 ulp of 1 absolute (tests/test_kinematics_math.py).
+ * x is reduced to r in about [-pi/4, pi/4] by a multiple n of pi/2, exactly but for PIO2_LO's
+ * rounding (n PIO2_HI is exact for |n| < 2^20, and so is x - n PIO2_HI), and sin r, cos r are
+ * their Taylor series to r^17 and r^16 (the next terms are below 1e-19 and 3e-18).  About half
+ * the work of the library's sin and cos, and the same numbers with every C library; at 0 (the
+ * sign of sin(-0)) and beyond SIN_COS_LIMIT the library's. */
 static void sin_cos(double x, double *s, double *c)
 {
     if (!(fabs(x) < SIN_COS_LIMIT) || x == 0.0) {   /* (and sin(-0) = -0) */

@@ -664,6 +664,14 @@ static void combine(double *t, const double *x, double dt, const double *a, cons
     combine_range(t, x, dt, a, k, s, FILTER0 + N_COMMANDS, N_STATES);
 }
 
+/* ... for a stage: only the states the right-hand side reads, the velocities, the attitude and the
+ * angular velocities (neither the position nor the impulses enter it; the clock is clock_at's) */
+typedef char stage_states_contiguous[S_u + 3 == S_quat_w && S_quat_w + 4 == S_p && S_p + 3 == S_wing_phase ? 1 : -1];
+static void combine_stage(double *t, const double *x, double dt, const double *a, const double (*k)[N_STATES], int s)
+{
+    combine_range(t, x, dt, a, k, s, S_u, S_wing_phase);
+}
+
 /* One step of dt from x with k1 = f(x) (memo[0] holds its kinematics) by tableau bt.  On return
  * memo[END_NODE] holds the kinematics of the step's end, and the result is 1 if k1 then holds
  * f at the new x (an FSAL tableau), 0 if it must be evaluated. */
@@ -672,9 +680,10 @@ static int rk_step(const ModelData *d, const ButcherTableau *bt, const WingClock
 {
     double k[RK_STAGES][N_STATES], t[N_STATES];
     memcpy(k[0], k1, sizeof k[0]);
+    memcpy(t, x, sizeof t);   /* (the states combine_stage leaves alone: defined, unused) */
     for (int n = 1; n < RK_NODES; n++) memo[n].valid = 0;
     for (int s = 1; s < bt->stages; s++) {
-        combine(t, x, dt, bt->a[s], (const double (*)[N_STATES])k, s);
+        combine_stage(t, x, dt, bt->a[s], (const double (*)[N_STATES])k, s);
         clock_at(c, bt->c[s] * dt, t);
         rhs(d, t, k[s], NULL, &memo[bt->node[s]]);
     }

@@ -230,6 +230,62 @@ static double dot(const double a[3], const double b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
+/* The added mass's force, subtracted from f, and its torque beyond hinge x f, written to extra
+ * (UnsteadyTerms.added_mass), from the wing's axes, the angular velocity about the span omega_s
+ * and a = v + omega x hinge with its normal component an (wing_loads). */
+static void added_mass_loads(int side, const WingState *ws, const double span[3], const double tangent[3],
+                             const double normal[3], const double omega[3], const double omega_span[3],
+                             const double a[3], double an, double omega_s, double rho, const BladeElements *be,
+                             const UnsteadyTerms *ut, double f[3], double extra[3])
+{
+    /* Added mass (Kirchhoff): each strip carries the fluid impulse P = m v_n n, m = rho pi c^2/4
+     * dr, v_n = (a + r b_w) . n + (x0 - 1/2) c omega_s the normal velocity of its mid-chord
+     * point (b_w: b of the wing's own motion); force and torque below.  With the body
+     * velocities held, the body-frame rates are dv_n/dt = A0 + r A1 + c A2 and dn/dt = Omega x n. */
+    const double Om[3] = {side * ws->rotation_rate * span[0], side * ws->rotation_rate * span[1],
+                          -side * ws->stroke_rate};
+    double ot[3], dn[3];
+    cross(Om, normal, dn);
+    cross(omega, tangent, ot);                             /* omega x d(e_s)/dphi */
+    const double A0 = dot(a, dn);
+    const double A1 = ws->stroke_rate * dot(ot, normal) + dot(omega_span, dn) + ws->stroke_accel * dot(tangent, normal)
+                      + ws->stroke_rate * dot(tangent, dn);
+    const double A2 = (ut->pitch_axis - 0.5) * (ws->stroke_rate * dot(omega, tangent) + side * ws->rotation_accel);
+    const double v0 = an;
+    const double v1 = dot(omega_span, normal) + ws->stroke_rate * dot(tangent, normal);
+    const double v2 = (ut->pitch_axis - 0.5) * omega_s;
+    const int n = be->n;
+    double Sa = 0.0, Sra = 0.0, Sv = 0.0, Srv = 0.0;   /* sums of m a_n, m r a_n, m v_n, m r v_n */
+    const double am_k = 0.25 * M_PI * rho;
+    for (int i = 0; i < n; i++) {
+        const double r = be->radius[i], m = am_k * be->chord[i] * be->area[i];
+        const double acc = m * (A0 + r * A1 + be->chord[i] * A2), vel = m * (v0 + r * v1 + be->chord[i] * v2);
+        Sa += acc; Sra += r * acc; Sv += vel; Srv += r * vel;
+    }
+
+    /* In the body frame, which turns at omega and moves at v (Kirchhoff):
+     *   F = -(dP/dt|_B + omega x P),
+     *   M = -(dL/dt|_B + omega x L + v x P),  L = sum (hinge + r e_s) x P_k about the CG,
+     * with P_k = m_k v_n n, P = Sv n.  dP/dt|_B = Sa n + Sv dn/dt and dL/dt|_B give
+     * sum r e_s x F_i - phidot e_t x (Srv n); omega x L + v x P, by Jacobi's identity, is
+     * sum_k (hinge + r e_s) x (omega x P_k) + (v + omega x (hinge + r e_s)) x P_k: the moment
+     * of -omega x P (hinge x F below, and e_s x (omega x n) Srv) plus (a x n) Sv +
+     * ((omega x e_s) x n) Srv, with a = v + omega x hinge. */
+    double sn[3], sdn[3], tn[3], wn[3], swn[3], an_[3], own[3];
+    cross(span, normal, sn);
+    cross(span, dn, sdn);
+    cross(tangent, normal, tn);
+    cross(omega, normal, wn);
+    cross(span, wn, swn);
+    cross(a, normal, an_);
+    cross(omega_span, normal, own);
+    for (int k = 0; k < 3; k++) {
+        f[k] -= Sa * normal[k] + Sv * dn[k] + Sv * wn[k];
+        extra[k] = -Sra * sn[k] - Srv * sdn[k] - ws->stroke_rate * Srv * tn[k]
+                   - Srv * swn[k] - Sv * an_[k] - Srv * own[k];
+    }
+}
+
 void wing_loads(int side, const WingState *ws, const double hinge[3], const double velocity[3],
                 const double omega[3], double rho, const BladeElements *be, const CoefficientTable *coef,
                 const UnsteadyTerms *ut, double force[3], double torque[3])
@@ -257,25 +313,6 @@ void wing_loads(int side, const WingState *ws, const double hinge[3], const doub
      * (k x e_s = e_t, and e_s x c = side dc/deta).  Its angular velocity about the span:   */
     const double omega_s = side * ws->rotation_rate + (omega[0] * span[0] + omega[1] * span[1]);
     const double rot_k = ut->rotational_coefficient * rho * omega_s;
-    /* Added mass (Kirchhoff): each strip carries the fluid impulse P = m v_n n, m = rho pi c^2/4
-     * dr, v_n = (a + r b_w) . n + (x0 - 1/2) c omega_s the normal velocity of its mid-chord
-     * point (b_w: b of the wing's own motion); force and torque below.  With the body
-     * velocities held, the body-frame rates are dv_n/dt = A0 + r A1 + c A2 and dn/dt = Omega x n. */
-    double A0 = 0.0, A1 = 0.0, A2 = 0.0, v0 = 0.0, v1 = 0.0, v2 = 0.0, dn[3] = {0.0, 0.0, 0.0};
-    if (ut->added_mass) {
-        const double Om[3] = {side * ws->rotation_rate * span[0], side * ws->rotation_rate * span[1],
-                              -side * ws->stroke_rate};
-        double ot[3];
-        cross(Om, normal, dn);
-        cross(omega, tangent, ot);                             /* omega x d(e_s)/dphi */
-        A0 = dot(a, dn);
-        A1 = ws->stroke_rate * dot(ot, normal) + dot(omega_span, dn) + ws->stroke_accel * dot(tangent, normal)
-             + ws->stroke_rate * dot(tangent, dn);
-        A2 = (ut->pitch_axis - 0.5) * (ws->stroke_rate * dot(omega, tangent) + side * ws->rotation_accel);
-        v0 = an;
-        v1 = dot(omega_span, normal) + ws->stroke_rate * dot(tangent, normal);
-        v2 = (ut->pitch_axis - 0.5) * omega_s;
-    }
     /* Every element's velocity in the chord/normal basis, its speed, its dynamic pressure
      * factor k and t = |V_n| / (|V_c| + |V_n|), which gives alpha without atan2 (0 where the
      * element is at rest: its k = 0).  The element loops are split so that all but the table
@@ -326,43 +363,12 @@ void wing_loads(int side, const WingState *ws, const double hinge[3], const doub
         fc += e[i][0]; fn += e[i][1]; rfc += r * e[i][0]; rfn += r * e[i][1];
     }
 #endif
-    double Sa = 0.0, Sra = 0.0, Sv = 0.0, Srv = 0.0;   /* sums of m a_n, m r a_n, m v_n, m r v_n */
-    if (ut->added_mass) {
-        const double am_k = 0.25 * M_PI * rho;
-        for (int i = 0; i < n; i++) {
-            const double r = be->radius[i], m = am_k * be->chord[i] * be->area[i];
-            const double acc = m * (A0 + r * A1 + be->chord[i] * A2), vel = m * (v0 + r * v1 + be->chord[i] * v2);
-            Sa += acc; Sra += r * acc; Sv += vel; Srv += r * vel;
-        }
-    }
-
     /* torque about the CG: hinge x F + sum r e_s x (ec c + en n), e_s x c = n, e_s x n = -c */
     double f[3], hf[3];
     for (int k = 0; k < 3; k++) f[k] = fc * chord[k] + fn * normal[k];
-    double extra[3] = {0.0, 0.0, 0.0};
-    if (ut->added_mass) {
-        /* In the body frame, which turns at omega and moves at v (Kirchhoff):
-         *   F = -(dP/dt|_B + omega x P),
-         *   M = -(dL/dt|_B + omega x L + v x P),  L = sum (hinge + r e_s) x P_k about the CG,
-         * with P_k = m_k v_n n, P = Sv n.  dP/dt|_B = Sa n + Sv dn/dt and dL/dt|_B give
-         * sum r e_s x F_i - phidot e_t x (Srv n); omega x L + v x P, by Jacobi's identity, is
-         * sum_k (hinge + r e_s) x (omega x P_k) + (v + omega x (hinge + r e_s)) x P_k: the moment
-         * of -omega x P (hinge x F below, and e_s x (omega x n) Srv) plus (a x n) Sv +
-         * ((omega x e_s) x n) Srv, with a = v + omega x hinge. */
-        double sn[3], sdn[3], tn[3], wn[3], swn[3], an_[3], own[3];
-        cross(span, normal, sn);
-        cross(span, dn, sdn);
-        cross(tangent, normal, tn);
-        cross(omega, normal, wn);
-        cross(span, wn, swn);
-        cross(a, normal, an_);
-        cross(omega_span, normal, own);
-        for (int k = 0; k < 3; k++) {
-            f[k] -= Sa * normal[k] + Sv * dn[k] + Sv * wn[k];
-            extra[k] = -Sra * sn[k] - Srv * sdn[k] - ws->stroke_rate * Srv * tn[k]
-                       - Srv * swn[k] - Sv * an_[k] - Srv * own[k];
-        }
-    }
+    double extra[3] = {0.0, 0.0, 0.0};   /* the added mass's torque beyond hinge x F */
+    if (ut->added_mass)
+        added_mass_loads(side, ws, span, tangent, normal, omega, omega_span, a, an, omega_s, rho, be, ut, f, extra);
     cross(hinge, f, hf);
     for (int k = 0; k < 3; k++) {
         force[k] += f[k];

@@ -363,36 +363,27 @@ typedef struct {
 
 typedef char phase_precedes_filters[S_wing_phase + 1 == FILTER0 ? 1 : -1]; /* the key's layout */
 
-/* Both wings' kinematics and wake rates; 1 if the wings move alike. */
-static int wings_kinematics(const ModelData *d, const double *xs, const double *dxs, double inv_tau,
-                            WingState ws[2], double wake[2], KinematicsMemo *memo)
+/* Both wings' kinematics and wake rates, in memo (looked up there, or computed into it). */
+static const KinematicsMemo *wings_kinematics(const ModelData *d, const double *xs, const double *dxs, double inv_tau,
+                                              KinematicsMemo *memo)
 {
-    if (memo && memo->valid && memcmp(memo->key, xs + S_wing_phase, sizeof memo->key) == 0) {
-        ws[0] = memo->ws[0]; ws[1] = memo->ws[1];
-        wake[0] = memo->wake[0]; wake[1] = memo->wake[1];
-        return memo->alike;
-    }
+    if (memo->valid && memcmp(memo->key, xs + S_wing_phase, sizeof memo->key) == 0) return memo;
     const double phase_rate = TWO_PI * xs[S_frequency_filtered];
     const WingPhase phase = wing_phase(xs[S_wing_phase], phase_rate, TWO_PI * dxs[S_frequency_filtered]);
-    const int alike = same_commands(d->real, xs);
+    memo->alike = same_commands(d->real, xs);
     for (int right = 0; right < 2; right++) {
-        if (right && alike) {
-            ws[1] = ws[0];
-            wake[1] = wake[0];
+        if (right && memo->alike) {
+            memo->ws[1] = memo->ws[0];
+            memo->wake[1] = memo->wake[0];
         } else {
             const WingCommand cmd = wing_command(xs, dxs, right, inv_tau);
-            ws[right] = wing_kinematics(&cmd, &phase, R_(d, rotation_duration), R_(d, rotation_phase));
-            wake[right] = wake_rate(d, xs, cmd.amplitude, phase_rate);
+            memo->ws[right] = wing_kinematics(&cmd, &phase, R_(d, rotation_duration), R_(d, rotation_phase));
+            memo->wake[right] = wake_rate(d, xs, cmd.amplitude, phase_rate);
         }
     }
-    if (memo) {
-        memo->valid = 1;
-        memcpy(memo->key, xs + S_wing_phase, sizeof memo->key);
-        memo->ws[0] = ws[0]; memo->ws[1] = ws[1];
-        memo->wake[0] = wake[0]; memo->wake[1] = wake[1];
-        memo->alike = alike;
-    }
-    return alike;
+    memo->valid = 1;
+    memcpy(memo->key, xs + S_wing_phase, sizeof memo->key);
+    return memo;
 }
 
 static void rhs(const ModelData *d, const double *xs, double *dxs, ModelOutputs *out, KinematicsMemo *memo)
@@ -413,9 +404,15 @@ static void rhs(const ModelData *d, const double *xs, double *dxs, ModelOutputs 
     const double hinge[2][3] = {{hf, -hl, -hh}, {hf, hl, -hh}};
     const double rho = R_(d, air_density);
     double force[3] = {0, 0, 0}, torque[3] = {0, 0, 0};
-    WingState ws[2];
-    double wake[2];
-    const int alike = wings_kinematics(d, xs, dxs, inv_tau, ws, wake, memo);
+    KinematicsMemo own;   /* without a memo (model_rhs): the kinematics of this state only */
+    if (!memo) {
+        own.valid = 0;
+        memo = &own;
+    }
+    const KinematicsMemo *kin = wings_kinematics(d, xs, dxs, inv_tau, memo);
+    const WingState *ws = kin->ws;
+    const double *wake = kin->wake;
+    const int alike = kin->alike;
     /* Mirror-symmetric flight (wings alike, no sideslip, roll or yaw rate): the left wing's
      * loads are the right wing's mirrored in the x-z plane, and exactly so, for wing_loads
      * computes them by the same operations with the side-dependent signs flipped and IEEE

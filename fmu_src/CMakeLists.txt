@@ -112,7 +112,9 @@ set_target_properties(InsectHover PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidde
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   # -fno-math-errno: the model never reads errno, and without it sqrt cannot be vectorized
   # (the blade-element loop in aero.c); the results are the same, sqrt is exact either way.
-  target_compile_options(InsectHover PRIVATE -Wall -Wextra -Wno-unused-parameter -fno-math-errno)
+  # -funroll-loops: the short fixed loops (blade elements, the integrator's stages) without their
+  # loop overhead; the same operations in the same order, so the same results.
+  target_compile_options(InsectHover PRIVATE -Wall -Wextra -Wno-unused-parameter -fno-math-errno -funroll-loops)
   if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
     # the math functions at their glibc 2.2.5 versions, so that the binary loads on glibc >= 2.17 (names.h)
     target_compile_definitions(InsectHover PRIVATE INSECT_OLD_GLIBC_MATH=1)

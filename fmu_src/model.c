@@ -561,8 +561,10 @@ static void clock_start(const ModelData *d, const double *x, WingClock *c)
         const double u = d->real[k], xf = x[FILTER0 + k];
         c->command[k] = u;
         c->filter0[k] = xf;
-        if (xf != u) c->settled = 0;
-        if (fabs(xf - u) > SETTLED * (fabs(u) > 1.0 ? fabs(u) : 1.0)) c->transient = 1;
+        if (xf != u) {
+            c->settled = 0;
+            if (fabs(xf - u) > SETTLED * (fabs(u) > 1.0 ? fabs(u) : 1.0)) c->transient = 1;
+        }
     }
 }
 

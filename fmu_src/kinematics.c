@@ -9,6 +9,28 @@
 
 #define TWO_PI 6.283185307179586
 
+/* 2 pi = TWO_PI_HI + TWO_PI_LO exactly, each of 25 significant bits */
+#define TWO_PI_HI 6.283185243606567       /* 0x1.921fb5p+2 */
+#define TWO_PI_LO 6.357301884918343e-08   /* 0x1.110b46p-24 */
+
+/* fmod(x, TWO_PI) to the bit, with less work than the library's */
+static double fmod_two_pi(double x)
+{
+    /* x - n 2 pi with n = trunc(x / 2 pi): n TWO_PI_HI and n TWO_PI_LO are exact for |n| < 2^28, and so
+     * is x - n TWO_PI_HI (x and n TWO_PI_HI agree in their leading bits), and the remainder itself is
+     * a double: it comes out exact, as fmod's.  Where x / 2 pi rounds across an integer, n is one
+     * off and the remainder outside fmod's range: n is corrected. */
+    if (!(fabs(x) < 67108864.0 * TWO_PI)) return fmod(x, TWO_PI);   /* (also NaN and infinities) */
+    const double sign = x < 0.0 ? -1.0 : 1.0;
+    double n = (double)(long long)(x / TWO_PI);
+    double r = (x - n * TWO_PI_HI) - n * TWO_PI_LO;
+    if (r * sign < 0.0 || fabs(r) >= TWO_PI) {
+        n += r * sign < 0.0 ? -sign : sign;
+        r = (x - n * TWO_PI_HI) - n * TWO_PI_LO;
+    }
+    return copysign(r, x);   /* (fmod's zero has the sign of x) */
+}
+
 /* eta = from + (to - from) s(xi) with xi = (ph - ph_start) / width, and its two time
  * derivatives (from, to and their rates vary with the filtered commands). */
 static void flip(WingState *ws, double from, double from_rate, double from_accel, double to, double to_rate,
@@ -45,7 +67,7 @@ WingState wing_kinematics(const WingCommand *cmd, const WingPhase *phase, double
     const double up_rate = -cmd->aoa_up_rate, up_accel = -cmd->aoa_up_accel;
     const double half = M_PI * rotation_duration;         /* half-width of the flip window */
     const double xi_rate = phase_rate / (2.0 * half), xi_accel = phase_accel / (2.0 * half);
-    double ph = fmod(phase->phase - TWO_PI * rotation_phase, TWO_PI);
+    double ph = fmod_two_pi(phase->phase - TWO_PI * rotation_phase);
     if (ph < 0.0) ph += TWO_PI;
     if (ph < half) ph += TWO_PI;                          /* flip around the dorsal reversal */
     if (ph <= M_PI - half) {

@@ -31,6 +31,41 @@ static double fmod_two_pi(double x)
     return copysign(r, x);   /* (fmod's zero has the sign of x) */
 }
 
+/* pi/2 = PIO2_HI + PIO2_LO to about 2^-86: PIO2_HI of 33 significant bits, PIO2_LO the rest rounded */
+#define PIO2_HI 1.5707963267341256       /* 0x1.921fb544p+0 */
+#define PIO2_LO 6.077100506506192e-11    /* 0x1.0b4611a626331p-34 */
+#define SIN_COS_LIMIT 1048576.0   /* |x| below which sin_cos reduces x itself */
+
+/* sin x and cos x together, within 1.5 ulp, and 1.2 ulp of 1 absolute (tests/test_kinematics_math.py).
+ * x is reduced to r in about [-pi/4, pi/4] by a multiple n of pi/2, exactly but for PIO2_LO's
+ * rounding (n PIO2_HI is exact for |n| < 2^20, and so is x - n PIO2_HI), and sin r, cos r are
+ * their Taylor series to r^17 and r^16 (the next terms are below 1e-19 and 3e-18).  About half
+ * the work of the library's sin and cos, and the same numbers with every C library; at 0 (the
+ * sign of sin(-0)) and beyond SIN_COS_LIMIT the library's. */
+static void sin_cos(double x, double *s, double *c)
+{
+    if (!(fabs(x) < SIN_COS_LIMIT) || x == 0.0) {   /* (and sin(-0) = -0) */
+        *s = sin(x);
+        *c = cos(x);
+        return;
+    }
+    const long long n = (long long)(x * (2.0 / M_PI) + (x < 0.0 ? -0.5 : 0.5));   /* nearest */
+    const double r = (x - n * PIO2_HI) - n * PIO2_LO, z = r * r;
+    const double sr = r + r * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362880.0
+                      + z * (-1.0 / 39916800.0 + z * (1.0 / 6227020800.0 + z * (-1.0 / 1307674368000.0
+                      + z * (1.0 / 355687428096000.0))))))));
+    const double hz = 0.5 * z, w = 1.0 - hz;   /* cos r = w + the rounding error of w + the rest */
+    const double cr = w + (((1.0 - w) - hz) + z * z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40320.0
+                      + z * (-1.0 / 3628800.0 + z * (1.0 / 479001600.0 + z * (-1.0 / 87178291200.0
+                      + z * (1.0 / 20922789888000.0))))))));
+    switch (n & 3) {   /* the quadrant (two's complement: also for negative n) */
+    case 0: *s = sr; *c = cr; break;
+    case 1: *s = cr; *c = -sr; break;
+    case 2: *s = -sr; *c = -cr; break;
+    default: *s = -cr; *c = sr; break;
+    }
+}
+
 /* eta = from + (to - from) s(xi) with xi = (ph - ph_start) / width, and its two time
  * derivatives (from, to and their rates vary with the filtered commands). */
 static void flip(WingState *ws, double from, double from_rate, double from_accel, double to, double to_rate,
@@ -38,7 +73,8 @@ static void flip(WingState *ws, double from, double from_rate, double from_accel
 {
     const double turn = to - from, turn_rate = to_rate - from_rate, turn_accel = to_accel - from_accel;
     /* the ramp s(xi) = xi - sin(2 pi xi) / (2 pi) and its two derivatives */
-    const double sn = sin(TWO_PI * xi), cs = cos(TWO_PI * xi);
+    double sn, cs;
+    sin_cos(TWO_PI * xi, &sn, &cs);
     const double s = xi - sn / TWO_PI, s1 = 1.0 - cs, s2 = TWO_PI * sn;
     ws->rotation = from + turn * s;
     ws->rotation_rate = from_rate + turn_rate * s + turn * s1 * xi_rate;
@@ -48,7 +84,8 @@ static void flip(WingState *ws, double from, double from_rate, double from_accel
 
 WingPhase wing_phase(double phase, double phase_rate, double phase_accel)
 {
-    const WingPhase p = {phase, cos(phase), sin(phase), phase_rate, phase_accel};
+    WingPhase p = {phase, 0.0, 0.0, phase_rate, phase_accel};
+    sin_cos(phase, &p.sin, &p.cos);
     return p;
 }
 
@@ -86,9 +123,7 @@ WingState wing_kinematics(const WingCommand *cmd, const WingPhase *phase, double
              (ph - (TWO_PI - half)) / (2.0 * half), xi_rate, xi_accel);
     }
     ws.aoa = ws.rotation <= 0.5 * M_PI ? ws.rotation : M_PI - ws.rotation;
-    ws.stroke_sin = sin(ws.stroke);
-    ws.stroke_cos = cos(ws.stroke);
-    ws.rotation_sin = sin(ws.rotation);
-    ws.rotation_cos = cos(ws.rotation);
+    sin_cos(ws.stroke, &ws.stroke_sin, &ws.stroke_cos);
+    sin_cos(ws.rotation, &ws.rotation_sin, &ws.rotation_cos);
     return ws;
 }

@@ -340,7 +340,7 @@ def part_numpy(s: Setup, speed: dict) -> dict:
     while phase < 2.0 * np.pi * (1.0 - 1e-12):
         phase += nm.phase_step(model, phase)[0]
         steps_one_beat += 1
-    print(f"(NumPy: {wall_np:.2f} s, {n_steps} RK4 and Dormand-Prince steps = {n_rhs} right-hand sides, "
+    print(f"(NumPy: {wall_np:.2f} s, {n_steps} RK3, RK4 and order-6 steps = {n_rhs} right-hand sides, "
           f"{wall_np / n_rhs * 1e6:.0f} us each; FMU times per wingbeat from the {STOP_TIME:g} s runs)")
     print(f"(steps per wingbeat: {n_steps / s.wingbeats_star:.1f} = {n_steps / s.wingbeats_star / s.steps0:.2f} N "
           f"with {OUTPUT_INTERVAL * 1e3:g} ms communication steps; the phase steps alone give {steps_one_beat} "

@@ -1,7 +1,8 @@
 """Plain NumPy re-implementation of the InsectHover equations (docs/model.md), with the FMU's
-Co-Simulation integrator (classical RK4 for the body near the stroke reversals and flip centres,
-Dormand-Prince's order 5 on the smooth stretches between them, the wings' clock exact, steps
-chosen in the wing phase and bounded by the body's damping), for benchmarking and cross-checking.
+Co-Simulation integrator (Kutta's RK3 for the body near the stroke reversals and flip centres,
+Calvo, Montijano & Randez's order 6 on the smooth stretches between them, RK4 where the body's
+damping or a command's filter sets the step, the wings' clock exact, steps on a grid in the wing
+phase and bounded by the body's damping), for benchmarking and cross-checking.
 
 Written from docs/model.md (as of 2d18846: drag blend and graded steps documented; the phase
 steps of "Integration" since); the C sources (fmu_src/) were read only where the document leaves
@@ -37,10 +38,11 @@ TWO_PI = 2.0 * math.pi
 DEG = math.pi / 180.0
 TAPER = 5.0 * DEG     # [rad] width of the C_L ramp and the C_D blend at alpha = 0 and 90 deg
 # CS phase steps (docs/model.md, "Integration"): at distance d [rad] from the nearest stroke
-# reversal or flip centre the step is 2 pi / N min(0.3 + 0.7 sin d, d / 0.2), at least 0.1 of it
-GRADE_BROAD, GRADE_NEAR, GRADE_MIN = 0.3, 0.2, 0.1
-# beyond SMOOTH_DISTANCE [rad] of them the steps are SMOOTH_STRETCH times longer, Dormand-Prince 5
-SMOOTH_DISTANCE, SMOOTH_STRETCH = 0.1, 2.5
+# reversal or flip centre the step is 2 pi / N min(0.4 + 0.6 sin d, d / 0.2), at least 0.1 of it
+GRADE_BROAD, GRADE_NEAR, GRADE_MIN = 0.4, 0.2, 0.1
+# beyond SMOOTH_DISTANCE [rad] of them the steps are SMOOTH_STRETCH times longer (Calvo et al.'s
+# order 6), and end no closer than SMOOTH_ENTRY [rad] before the next reversal or flip centre
+SMOOTH_DISTANCE, SMOOTH_STRETCH, SMOOTH_ENTRY = 0.13, 5.0, 0.06
 SLIVER = 1e-3         # a rough phase nearer than this fraction of the smallest step counts as reached
 
 #: The 29 continuous states, in the order of FMU_STATES (fmu_src/variables.h).
@@ -386,22 +388,38 @@ def rk4_step(f: Rhs, x: np.ndarray, dt: float, clock: Clock, k1: np.ndarray | No
     return with_clock(x + dt * (k1 / 6.0 + k2 / 3.0 + k3 / 3.0 + k4 / 6.0), clock, dt)
 
 
-#: Dormand & Prince (1980), the 5th-order solution of their 5(4) pair: nodes c, rows a (the last
-#: row is the result's weights, at c = 1: first same as last).
-DP5_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
-DP5_A = ((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 32 / 9),
-         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-         (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84))
+def rk3_step(f: Rhs, x: np.ndarray, dt: float, clock: Clock, k1: np.ndarray | None = None) -> np.ndarray:
+    """One step of Kutta's third-order method (Simpson's weights) of dt [s], the clock exact at
+    every stage."""
+    k1 = f(x) if k1 is None else k1
+    k2 = f(with_clock(x + 0.5 * dt * k1, clock, 0.5 * dt))
+    k3 = f(with_clock(x + dt * (-k1 + 2.0 * k2), clock, dt))
+    return with_clock(x + dt * (k1 / 6.0 + 2.0 * k2 / 3.0 + k3 / 6.0), clock, dt)
 
 
-def dp5_step(f: Rhs, x: np.ndarray, dt: float, clock: Clock, k1: np.ndarray | None = None) -> np.ndarray:
-    """One Dormand-Prince step (order 5) of dt [s], the clock exact at every stage; the result is
-    the last stage's state."""
+#: Calvo, Montijano & Randez (1990), the 6th-order solution of their 6(5) pair (rationals accurate
+#: to double precision): nodes c, rows a (the last row is the result's weights, at c = 1: first
+#: same as last).
+CMR6_C = (0.0, 2 / 15, 1 / 5, 3 / 10, 14 / 25, 19 / 25, 0.9870637639881713, 1.0, 1.0)
+CMR6_A = ((), (2 / 15,), (1 / 20, 3 / 20), (3 / 40, 0.0, 9 / 40),
+          (86727015 / 196851553, -60129073 / 52624712, 957436434 / 1378352377, 83886832 / 147842441),
+          (-86860849 / 45628967, 111022885 / 25716487, 108046682 / 101167669, -141756746 / 36005461,
+           73139862 / 60170633),
+          (77759591 / 16096467, -49252809 / 6452555, -381680111 / 51572984, 879269579 / 66788831,
+           -90453121 / 33722162, 111179552 / 157155827),
+          (237564263 / 39280295, -100523239 / 10677940, -265574846 / 27330247, 317978411 / 18988713,
+           -124494385 / 35453627, 86822444 / 100138635, -12873523 / 724232625),
+          (17572349 / 289262523, 0.0, 57513011 / 201864250, 15587306 / 354501571, 71783021 / 234982865,
+           29672000 / 180480167, 65567621 / 127060952, -79074570 / 210557597))
+
+
+def cmr6_step(f: Rhs, x: np.ndarray, dt: float, clock: Clock, k1: np.ndarray | None = None) -> np.ndarray:
+    """One step of Calvo et al.'s method (order 6) of dt [s], the clock exact at every stage; the
+    result is the last stage's state."""
     ks = [f(x) if k1 is None else k1]
-    for c, row in zip(DP5_C[1:], DP5_A[1:]):
+    for c, row in zip(CMR6_C[1:], CMR6_A[1:]):
         y = with_clock(x + dt * sum(a * k for a, k in zip(row, ks)), clock, c * dt)
-        if len(ks) == len(DP5_A) - 1:
+        if len(ks) == len(CMR6_A) - 1:
             return y
         ks.append(f(y))
     raise AssertionError("unreachable")
@@ -454,7 +472,7 @@ def rough_phases(model: Model) -> list[float]:
 def phase_step(model: Model, phase: float) -> tuple[float, bool]:
     """Next phase step [rad] from ``phase``: graded, but ending at the next rough phase if it
     would reach it (within 1e-9), and half way there if it would end closer than that; and
-    whether it is a smooth stretch's (Dormand-Prince, SMOOTH_STRETCH times longer) or RK4's."""
+    whether it is a smooth stretch's (order 6, SMOOTH_STRETCH times longer) or RK3's."""
     largest = TWO_PI / model.steps_per_wingbeat
     smallest = GRADE_MIN * largest
     p0 = phase - TWO_PI * math.floor(phase / TWO_PI)
@@ -462,40 +480,64 @@ def phase_step(model: Model, phase: float) -> tuple[float, bool]:
     smooth = distance >= SMOOTH_DISTANCE
     step = largest * grade(distance) * (SMOOTH_STRETCH if smooth else 1.0)
     candidates = [r + turn * TWO_PI for r in rough_phases(model) for turn in (0, 1)]
+    if smooth:       # no further than SMOOTH_ENTRY before the next reversal or flip centre
+        candidates += [centre + half * math.pi - SMOOTH_ENTRY + turn * TWO_PI
+                       for centre in (0.0, TWO_PI * model.rotation_phase) for half in (0, 1) for turn in (0, 1, 2)]
     to_rough = min(p for p in candidates if p > p0 + SLIVER * smallest) - p0
     if step >= to_rough * (1.0 - 1e-9):
         return to_rough, smooth
     return (0.5 * to_rough if step > 0.5 * to_rough else step), smooth
 
 
+def next_grid_phase(model: Model, phase: float) -> tuple[float, bool]:
+    """The grid phase the steps march to from ``phase`` (docs/model.md, "Integration"): the grid
+    marches by phase_step from each rough phase; a grid phase within SLIVER of the smallest step
+    counts as reached.  Returns it and whether its step is a smooth stretch's."""
+    tolerance = SLIVER * GRADE_MIN * TWO_PI / model.steps_per_wingbeat
+    base = TWO_PI * math.floor(phase / TWO_PI)
+    p0 = phase - base
+    g = base + max(r + turn * TWO_PI for r in rough_phases(model) for turn in (-1, 0)
+                   if r + turn * TWO_PI <= p0 + tolerance)
+    while True:
+        step, smooth = phase_step(model, g)
+        if g + step > phase + tolerance:
+            return g + step, smooth
+        g += step
+
+
 def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, int, int]:
     """Advance x by one communication step h [s] (fmi2DoStep): sub-steps of phase_step in time
-    (the clock's Newton), RK4 near the reversals and flip centres, Dormand-Prince on the smooth
-    stretches; at most h_max = 1/(f N) (SMOOTH_STRETCH h_max on the smooth stretches) with
+    (the clock's Newton) to the next grid phase, RK3 near the reversals and flip centres, Calvo et
+    al.'s order 6 on the smooth stretches; at most h_max = 1/(f N) (SMOOTH_STRETCH h_max on the smooth stretches) with
     f = max(frequency command, filtered frequency) at the start, the damping's step, tau/4 while
     a command is filtered in (RK4 where either of these sets the step); all of what is left of h
     if within 1e-9 of it and half of it if more than half.  Returns (new state, number of sub-steps, right-hand sides evaluated)."""
     f_max = max(model.commands[0], x[I_FILTER][0])
     h_max = 1.0 / (f_max * model.steps_per_wingbeat)
     left, n, n_rhs = h, 0, 0
+    tolerance = SLIVER * GRADE_MIN * TWO_PI / model.steps_per_wingbeat
+    target, target_smooth = next_grid_phase(model, float(x[I_PHASE]))
     while left > 0.0:
         clock = Clock(float(x[I_PHASE]), x[I_FILTER].copy(), model.commands, model.command_time_constant)
         k1 = f(x)
-        dpsi, smooth = phase_step(model, x[I_PHASE])
-        dt = min(clock.time_for(dpsi), h_max * (SMOOTH_STRETCH if smooth else 1.0))
+        if not target - x[I_PHASE] > tolerance:      # on the grid phase: the next one
+            step, target_smooth = phase_step(model, x[I_PHASE])
+            target = x[I_PHASE] + step
+        smooth, limited = target_smooth, False
+        dt = min(clock.time_for(target - x[I_PHASE]), h_max * (SMOOTH_STRETCH if smooth else 1.0))
         dt_damping = damping_step(model, x, k1, f_max)
         if dt > dt_damping:          # the damping, not the wingbeat, sets the step: RK4
-            dt, smooth = dt_damping, False
+            dt, smooth, limited = dt_damping, False, True
         if clock.transient and dt > 0.25 * model.command_time_constant:
-            dt, smooth = 0.25 * model.command_time_constant, False
+            dt, smooth, limited = 0.25 * model.command_time_constant, False, True
         if dt >= left * (1.0 - 1e-9):
             dt = left
         elif dt > 0.5 * left:
             dt = 0.5 * left
-        x = (dp5_step if smooth else rk4_step)(f, x, dt, clock, k1)
+        x = (cmr6_step if smooth else rk4_step if limited else rk3_step)(f, x, dt, clock, k1)
         left -= dt
         n += 1
-        n_rhs += len(DP5_A) - 1 if smooth else 4
+        n_rhs += len(CMR6_A) - 1 if smooth else 4 if limited else 3
     return x, n, n_rhs
 
 

@@ -1,6 +1,6 @@
 """Closed-loop verification of a controller on the nonlinear flapping FMU.
 
-The FMU flaps at full resolution (its own RK4) in an FMPy co-simulation loop; the controller
+The FMU flaps at full resolution (its own Runge-Kutta steps) in an FMPy co-simulation loop; the controller
 samples the body state once per controller period, at the same wingbeat phase each time, and
 its command reaches the wings exactly after its delay (a communication step ends there).
 Deviations are taken from the periodic orbit at that phase (``pyfmu.floquet``), which is

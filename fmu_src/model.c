@@ -602,15 +602,17 @@ static double clock_time(const WingClock *c, double dpsi)
 }
 
 /* The integrator: explicit Runge-Kutta methods as Butcher tableaux for the body states and the
- * impulses, the clock's states exact at every stage time (docs/model.md, "Integration").  Two
- * methods: the classical one of order 4 for the steps near the stroke reversals and flip centres,
- * where the blade elements' velocities pass zero at times that are not step boundaries (the
- * right-hand side is only C3 there, and a higher order buys nothing), and Dormand and Prince's
- * method of order 5 on the longer steps of the smooth stretches between them.  Stages with equal
- * nodes have the same clock, so they share the wings' kinematics; every tableau puts its node
- * c = 1 last (END_NODE), whose kinematics are those of the next step's start. */
-#define RK_STAGES 7
-#define RK_NODES 6
+ * impulses, the clock's states exact at every stage time (docs/model.md, "Integration").  Three
+ * methods: Kutta's of order 3 for the steps near the stroke reversals and flip centres, where the
+ * blade elements' velocities pass zero at times that are not step boundaries (the right-hand side
+ * is only C1-C3 there: a step's error is that of Simpson's rule on the forces' time course, the
+ * same for RK4 with one right-hand side more); Calvo, Montijano and Randez's method of order 6 on
+ * the longer steps of the smooth stretches between them; the classical RK4 where the body's
+ * damping or a command's filter sets the step.  Stages with equal nodes have the same clock, so
+ * they share the wings' kinematics; every tableau puts its node c = 1 last (END_NODE), whose
+ * kinematics are those of the next step's start. */
+#define RK_STAGES 9
+#define RK_NODES 8
 #define END_NODE (RK_NODES - 1)
 typedef struct {
     int stages;
@@ -627,20 +629,37 @@ static const ButcherTableau RK4 = {
     {0, 1, 1, END_NODE},
     0};
 
-/* Dormand & Prince (1980), the 5th-order solution of their 5(4) pair; 7 stages, the last at the
- * result, so that a step costs 6 right-hand sides after the first. */
-static const ButcherTableau DP5 = {
-    7,
+/* Kutta's third-order method (Simpson's weights): 3 right-hand sides a step */
+static const ButcherTableau RK3 = {
+    3,
+    {{0}, {0.5}, {-1.0, 2.0}},
+    {1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0},
+    {0.0, 0.5, 1.0},
+    {0, 1, END_NODE},
+    0};
+
+/* Calvo, Montijano & Randez (1990), the 6th-order solution of their 6(5) pair, as rationals
+ * accurate to double precision; 9 stages, the last at the result, so that a step costs 8
+ * right-hand sides after the first (stages 8 and 9 share the node c = 1). */
+static const ButcherTableau CMR6 = {
+    9,
     {{0},
-     {1.0 / 5.0},
-     {3.0 / 40.0, 9.0 / 40.0},
-     {44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0},
-     {19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0},
-     {9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0},
-     {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0}},
-    {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0},
-    {0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0},
-    {0, 1, 2, 3, 4, END_NODE, END_NODE},
+     {2.0 / 15.0},
+     {1.0 / 20.0, 3.0 / 20.0},
+     {3.0 / 40.0, 0.0, 9.0 / 40.0},
+     {86727015.0 / 196851553.0, -60129073.0 / 52624712.0, 957436434.0 / 1378352377.0, 83886832.0 / 147842441.0},
+     {-86860849.0 / 45628967.0, 111022885.0 / 25716487.0, 108046682.0 / 101167669.0, -141756746.0 / 36005461.0,
+      73139862.0 / 60170633.0},
+     {77759591.0 / 16096467.0, -49252809.0 / 6452555.0, -381680111.0 / 51572984.0, 879269579.0 / 66788831.0,
+      -90453121.0 / 33722162.0, 111179552.0 / 157155827.0},
+     {237564263.0 / 39280295.0, -100523239.0 / 10677940.0, -265574846.0 / 27330247.0, 317978411.0 / 18988713.0,
+      -124494385.0 / 35453627.0, 86822444.0 / 100138635.0, -12873523.0 / 724232625.0},
+     {17572349.0 / 289262523.0, 0.0, 57513011.0 / 201864250.0, 15587306.0 / 354501571.0, 71783021.0 / 234982865.0,
+      29672000.0 / 180480167.0, 65567621.0 / 127060952.0, -79074570.0 / 210557597.0}},
+    {17572349.0 / 289262523.0, 0.0, 57513011.0 / 201864250.0, 15587306.0 / 354501571.0, 71783021.0 / 234982865.0,
+     29672000.0 / 180480167.0, 65567621.0 / 127060952.0, -79074570.0 / 210557597.0, 0.0},
+    {0.0, 2.0 / 15.0, 1.0 / 5.0, 3.0 / 10.0, 14.0 / 25.0, 19.0 / 25.0, 0.9870637639881713, 1.0, 1.0},
+    {0, 1, 2, 3, 4, 5, 6, END_NODE, END_NODE},
     1};
 
 /* t = x + dt sum_j a_j k_j, the sum in the order of j from 0, over the states from .. to - 1.
@@ -693,17 +712,20 @@ static int rk_step(const ModelData *d, const ButcherTableau *bt, const WingClock
  * the wing passes 90 deg and the coefficients' 5-degree tapers): broadly, and within a few
  * degrees of phase further, for there the elements' angle of attack sweeps through 0..90 deg as
  * the flapping velocity falls to the body's.  Within SMOOTH_DISTANCE of a reversal or flip centre
- * the steps are RK4's; beyond it, where the elements' velocities stay away from zero, they are
- * SMOOTH_STRETCH times longer and Dormand-Prince's (order 5), for the same error in fewer
- * right-hand sides (RK4's again where the damping or a command's filter shortens the step). */
+ * the steps are Kutta's RK3's (its error there is Simpson's rule's on the forces' time course,
+ * as RK4's is); beyond it they are SMOOTH_STRETCH times longer and of Calvo et al.'s order 6,
+ * which on the smooth stretches buys the same error in fewer right-hand sides, and they end
+ * SMOOTH_ENTRY before the next reversal or flip centre, where the elements' velocities near zero
+ * begin again (RK4's where the damping or a command's filter shortens the step). */
 /* The phase step at distance d [rad] from the nearest stroke reversal or flip centre, as a
- * fraction of the largest RK4 step, 2 pi / N: min(GRADE_BROAD + (1 - GRADE_BROAD) sin d,
- * d / GRADE_NEAR), but at least GRADE_MIN; SMOOTH_STRETCH times that beyond SMOOTH_DISTANCE. */
-#define GRADE_BROAD 0.3
+ * fraction of 2 pi / N: min(GRADE_BROAD + (1 - GRADE_BROAD) sin d, d / GRADE_NEAR), but at
+ * least GRADE_MIN; SMOOTH_STRETCH times that beyond SMOOTH_DISTANCE. */
+#define GRADE_BROAD 0.4
 #define GRADE_NEAR 0.2   /* [rad] */
 #define GRADE_MIN 0.1
-#define SMOOTH_DISTANCE 0.1   /* [rad] */
-#define SMOOTH_STRETCH 2.5
+#define SMOOTH_DISTANCE 0.13   /* [rad] */
+#define SMOOTH_STRETCH 5.0
+#define SMOOTH_ENTRY 0.06   /* [rad] */
 #define SLIVER 1e-3      /* a rough phase nearer than this fraction of the smallest step counts as reached */
 
 /* The phases in [0, 2 pi) where the right-hand side is not smooth: the two stroke reversals
@@ -727,8 +749,9 @@ static double half_period_distance(double p, double centre)
 }
 
 /* The next phase step from phase psi: graded as above, but no further than the next of the
- * rough phases, and half the way there if the step would end closer to it than that (no slivers).
- * *smooth is 1 where the step is a smooth stretch's (Dormand-Prince), 0 where it is RK4's. */
+ * rough phases (a smooth step: nor than SMOOTH_ENTRY before the next reversal or flip centre),
+ * and half the way there if the step would end closer to it than that (no slivers).
+ * *smooth is 1 where the step is a smooth stretch's (order 6), 0 where it is RK3's. */
 static double phase_step(const ModelData *d, const double rough[6], double psi, int *smooth)
 {
     const double largest = TWO_PI / d->integer[VR_steps_per_wingbeat], smallest = GRADE_MIN * largest;
@@ -747,14 +770,45 @@ static double phase_step(const ModelData *d, const double rough[6], double psi, 
             const double p = rough[k] + turn * TWO_PI;
             if (p > p0 + SLIVER * smallest && p < next) next = p;
         }
+    if (*smooth)   /* a smooth step ends SMOOTH_ENTRY before the next reversal or flip centre, if not before */
+        for (int k = 0; k < 4; k++)
+            for (int turn = 0; turn < 3; turn++) {
+                const double p = (k < 2 ? 0.0 : TWO_PI * R_(d, rotation_phase)) + (k % 2) * M_PI - SMOOTH_ENTRY
+                                 + turn * TWO_PI;
+                if (p > p0 + SLIVER * smallest && p < next) next = p;
+            }
     const double to_rough = next - p0;
     if (step >= to_rough * (1.0 - 1e-9)) return to_rough;
     return step > 0.5 * to_rough ? 0.5 * to_rough : step;
 }
 
+/* The phase steps form a grid fixed in phase: from each rough phase they march by phase_step.
+ * A communication point between two grid phases splits that step, and the next communication step
+ * goes on to the same grid phase (the step is not graded afresh from the split: a long smooth step
+ * graded from there could reach into a reversal's neighbourhood).  The next grid phase after psi
+ * (a grid phase within SLIVER of the smallest step counts as reached), marching from the last rough
+ * phase at or before psi; *smooth as phase_step's for that step. */
+static double next_grid_phase(const ModelData *d, const double rough[6], double psi, int *smooth)
+{
+    const double tolerance = SLIVER * GRADE_MIN * TWO_PI / d->integer[VR_steps_per_wingbeat];
+    const double base = TWO_PI * floor(psi / TWO_PI), p0 = psi - base;
+    double last = -INFINITY;
+    for (int k = 0; k < 6; k++)
+        for (int turn = -1; turn < 1; turn++) {
+            const double p = rough[k] + turn * TWO_PI;
+            if (p <= p0 + tolerance && p > last) last = p;
+        }
+    double g = base + last;
+    for (;;) {
+        const double next = g + phase_step(d, rough, g, smooth);
+        if (next > psi + tolerance) return next;
+        g = next;
+    }
+}
+
 /* The work of one fmi2DoStep is bounded: at most MAX_SUBSTEPS internal steps, refused up front
  * when the estimate, SUBSTEPS_PER_PERIOD N per wingbeat at the larger of the commanded and the
- * filtered frequency (phase_step gives about 0.9 N, at most about 1.35 N) plus
+ * filtered frequency (phase_step gives about 0.64 N, at most about 1.06 N) plus
  * TRANSIENT_SUBSTEPS for a command being filtered in, and the damping's steps (below), exceeds
  * it (1e6 steps are about 1 s of work, about 70 s of hover at the defaults). */
 #define MAX_SUBSTEPS 1e6
@@ -767,7 +821,7 @@ static double phase_step(const ModelData *d, const double rough[6], double psi, 
  * about rho A U C_MAX (C_MAX bounds C_L, C_D and their slopes), so the body's translational and
  * rotational eigenvalues are at most lambda = rho C_MAX U max(2 S / m, 2 sum A_k (|h| + r_k)^2 / I_min),
  * U the largest element speed; steps of at most 2 / lambda stay inside the stability intervals
- * of RK4 (2.78 on the negative real axis) and Dormand-Prince 5 (3.31).  At hover it lies far above
+ * of RK3 (2.51 on the negative real axis), RK4 (2.78) and Calvo et al.'s order 6 (4.46).  At hover it lies far above
  * the wingbeat's step. */
 #define C_MAX 4.0
 
@@ -834,7 +888,8 @@ static void non_finite_states(const double *x, char *text, size_t size)
 
 /* Each communication step of length h is covered exactly: a sub-step is cut to what is left
  * of it if it would end within 1e-9 of it or beyond, and to half of what is left if it would
- * leave less than that half (no sliver steps).  The time step never exceeds 1/(f N) (on the
+ * leave less than that half (no sliver steps).  The sub-steps go to the grid phases
+ * (next_grid_phase).  The time step never exceeds 1/(f N) (on the
  * smooth stretches SMOOTH_STRETCH / (f N)) with f the larger of the commanded and the filtered
  * frequency, nor tau / 4 while a command is being filtered in (the wings' rates then change on
  * the time scale tau), nor the damping's bound.  The step is atomic: on any refusal the instance
@@ -877,6 +932,9 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
     rough_phases(d, rough);
     double left = h;
     int have_k1 = 1;   /* k1 holds f(x) */
+    const double tolerance = SLIVER * GRADE_MIN * TWO_PI / N;
+    int target_smooth;
+    double target = next_grid_phase(d, rough, x[S_wing_phase], &target_smooth);
     for (long n = 1; left > 0.0; n++) {
         if (n > MAX_SUBSTEPS) {
             snprintf(msg->text, sizeof msg->text, "the communication step of %.17g s needed more than the limit of "
@@ -889,8 +947,10 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
             memo[0] = memo[END_NODE];
             if (!have_k1) rhs(d, x, k1, NULL, &memo[0]);
         }
-        int smooth;
-        double dt = clock_time(&clock, phase_step(d, rough, x[S_wing_phase], &smooth));
+        if (!(target - x[S_wing_phase] > tolerance))   /* on the grid phase: the next one */
+            target = x[S_wing_phase] + phase_step(d, rough, x[S_wing_phase], &target_smooth);
+        int smooth = target_smooth, limited = 0;   /* limited: the damping or a command's filter sets the step */
+        double dt = clock_time(&clock, target - x[S_wing_phase]);
         const double dt_max = smooth ? SMOOTH_STRETCH * h_max : h_max;
         if (dt > dt_max) dt = dt_max;
         /* where the damping or a command's filter, not the wingbeat, sets the step, RK4's stages suffice */
@@ -898,10 +958,12 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
         if (dt > dt_damping) {
             dt = dt_damping;
             smooth = 0;
+            limited = 1;
         }
         if (clock.transient && dt > TRANSIENT_STEP * clock.tau) {
             dt = TRANSIENT_STEP * clock.tau;
             smooth = 0;
+            limited = 1;
         }
         if (dt >= left * (1.0 - 1e-9)) dt = left;
         else if (dt > 0.5 * left) dt = 0.5 * left;
@@ -910,7 +972,7 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
                      "left of the communication step; the step is rejected and the state kept", dt, left);
             return -1;
         }
-        have_k1 = rk_step(d, smooth ? &DP5 : &RK4, &clock, x, k1, dt, memo);
+        have_k1 = rk_step(d, smooth ? &CMR6 : (limited ? &RK4 : &RK3), &clock, x, k1, dt, memo);
         if (!states_finite(x)) {
             non_finite_states(x, names, sizeof names);
             snprintf(msg->text, sizeof msg->text,

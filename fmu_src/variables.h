@@ -165,7 +165,7 @@ STATE(aero_angular_impulse_x) STATE(aero_angular_impulse_y) STATE(aero_angular_i
 INTEGER(n_blade_elements, "n_blade_elements", parameter, fixed, exact, 8, 1, 64, \
         "Blade elements per wing (Gauss-Jacobi nodes, exact for the beta chord shape times a polynomial in span)") \
 INTEGER(steps_per_wingbeat, "steps_per_wingbeat", parameter, fixed, exact, 72, 4, 1000000, \
-        "Co-Simulation step control N: RK4 steps of at most 1/N of the wingbeat, graded finer towards stroke reversals and flip centres, and beyond 0.1 rad of phase from them Dormand-Prince (order 5) steps 2.5 times longer; about 0.9 N steps per wingbeat in all (docs/model.md); communication steps are subdivided")
+        "Co-Simulation step control N: third-order Runge-Kutta steps of at most 1/N of the wingbeat, graded finer towards stroke reversals and flip centres, and beyond 0.13 rad of phase from them order-6 Runge-Kutta steps 5 times longer; about 0.64 N steps per wingbeat in all (docs/model.md); communication steps are subdivided")
 
 /* BOOLEAN(id, name, causality, variability, initial, start, description) */
 #define FMU_BOOLEANS(BOOLEAN) \

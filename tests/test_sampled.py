@@ -1,5 +1,5 @@
 """The hover sampled once per wingbeat (pyfmu.sampled): its trim and its one-wingbeat map, against
-independent paths -- the FMU through Model Exchange (FMPy's CVode, not the FMU's RK4) for the
+independent paths -- the FMU through Model Exchange (FMPy's CVode, not the FMU's Runge-Kutta steps) for the
 trim, the closed form of the command filter, the left-right symmetry, the verification loop of
 design.verify for the map's predictions, and an exact zero-order hold written out here for the
 layout of the design model built from a map."""

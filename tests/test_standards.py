@@ -172,7 +172,7 @@ def test_cs_and_me_agree(fmu, species):
 def test_cs_converges_with_internal_step(fmu, species):
     """CS results converge as the internal step shrinks.  The quasi-steady force ~ |V| V is not
     smooth where an element's velocity passes zero (at stroke reversal), so the order is below
-    RK4's four (and Dormand-Prince's five); the test asks for steady convergence to a 8192-step
+    the methods' (3 near the reversals, 6 between them); the test asks for steady convergence to a 8192-step
     reference."""
     stop = 20 / species.frequency
     kw = dict(output_interval=stop / 20, initial={"u": 0.02, "q": 5.0})
@@ -192,7 +192,7 @@ def test_cs_converges_with_internal_step(fmu, species):
 def test_cs_default_steps_reach_1e6(fmu, species, initial):
     """At the default steps_per_wingbeat, 20 wingbeats of free flight (perturbed, as
     bench/bench_fmu.py, and from rest) stay within 1e-6 (relative to each state's range) of a
-    4096-step run: the phase-aligned, graded RK4 and Dormand-Prince steps of docs/model.md
+    4096-step run: the phase-aligned, graded RK3 and order-6 steps of docs/model.md
     ("Integration")."""
     stop = 20 / species.frequency
     kw = dict(output_interval=stop / 20, initial=initial)

@@ -5,7 +5,7 @@
 The fly starts on its hover (the trim on the flapping orbit, pyfmu.simulate.trim_start).
 After two wingbeats the right wing's stroke amplitude is raised by 3 degrees above the left's
 for two wingbeats (a differential stroke amplitude: a roll torque), then set back.  The loop
-reads the roll angle phi every 1/16 wingbeat; the FMU integrates with its own RK4 in between
+reads the roll angle phi every 1/16 wingbeat; the FMU integrates with its own Runge-Kutta steps in between
 (any communication step works).
 """
 import math

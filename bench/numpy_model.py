@@ -511,7 +511,7 @@ def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, 
     al.'s order 6 on the smooth stretches; at most h_max = 1/(f N) (SMOOTH_STRETCH h_max on the smooth stretches) with
     f = max(frequency command, filtered frequency) at the start, the damping's step, tau/4 while
     a command is filtered in (RK4 where either of these sets the step); all of what is left of h
-    if within 1e-9 of it and half of it if more than half.  Returns (new state, number of sub-steps, right-hand sides evaluated)."""
+    if within 1e-9 of it, and a limited step half of it if more than half.  Returns (new state, number of sub-steps, right-hand sides evaluated)."""
     f_max = max(model.commands[0], x[I_FILTER][0])
     h_max = 1.0 / (f_max * model.steps_per_wingbeat)
     left, n, n_rhs = h, 0, 0
@@ -532,7 +532,7 @@ def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, 
             dt, smooth, limited = 0.25 * model.command_time_constant, False, True
         if dt >= left * (1.0 - 1e-9):
             dt = left
-        elif dt > 0.5 * left:
+        elif limited and dt > 0.5 * left:
             dt = 0.5 * left
         x = (cmr6_step if smooth else rk4_step if limited else rk3_step)(f, x, dt, clock, k1)
         left -= dt

@@ -16,8 +16,9 @@ model heave apart); the closed loop of a block-diagonal gain is block-diagonal, 
 largest of the blocks', so each block is solved alone (Clarabel's cost grows steeply with the
 LMI's size).  First each block's least gamma with X <= X_CAP I, by one interior-point solve
 (gamma enters the LMI linearly, so no bisection is needed); the optimum of the whole is the largest.  Then, at
-gamma = (1 + GAMMA_MARGIN) times it, each block's solution with the largest margin (solved to
-status optimal).  A result counts only with the certificate checked afterwards: the
+gamma = (1 + GAMMA_MARGIN) times it, each block's solution with the largest margin (an
+inaccurate end with a positive margin counts).  A result counts only with the certificate
+checked afterwards: the
 eigenvalues of each block's LMI, and on the whole model (with the coupling entries the blocks
 dropped) the closed-loop spectral radius and the H-infinity norm by a frequency sweep.
 """
@@ -154,7 +155,8 @@ def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound
         L = block_lmi(b, X, W, g)
         second = cp.Problem(cp.Maximize(t), [L >> t * np.eye(L.shape[0]), X >> t * np.eye(nb),
                                              X << X_CAP * np.eye(nb), t <= 1.0])
-        used = solve(second, solver, options=CLARABEL_1E7)
+        used = solve(second, solver, options=CLARABEL_1E7,
+                     accept_inaccurate=lambda: t.value is not None and t.value > 0)   # checked below
         if used is None or t.value is None or not t.value > 0:
             raise DesignError(f"hinf: no certified solution of block {b.label(plant.states)} at gamma = {g:.4g} "
                               f"(status {second.status})")

@@ -75,6 +75,11 @@ def lmi_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0, dec
         if not any(np.array_equal(np.nonzero(z)[0], np.intersect1d(np.nonzero(z)[0], b.states)) for b in blocks):
             raise DesignError(f"lmi: the perturbation {p} spans several decoupled blocks")
 
+    def hard(lmis):
+        """The input-limit and containment LMIs with the margin the design holds them at (the
+        diagnostics below test the same constraints the design failed on)."""
+        return [L >> HARD_MARGIN * np.eye(L.shape[0]) for L in lmis]
+
     class _Block:
         """The cvxpy problem of one block; ``feasible(which)`` with a subset of its constraints."""
         def __init__(self, b):
@@ -108,7 +113,7 @@ def lmi_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0, dec
             return used if used is not None and self.t.value is not None and self.t.value > 0 else None
 
         def full(self):
-            return self.feasible(self.base + [L >> HARD_MARGIN * np.eye(L.shape[0]) for L in self.limits + self.contain])
+            return self.feasible(self.base + hard(self.limits + self.contain))
 
         def gain(self):
             return -self.W.value @ np.linalg.inv(self.X.value)
@@ -149,14 +154,15 @@ def lmi_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0, dec
                 raise DesignError(f"lmi: the decay rate {decay_rate:g}/s (all eigenvalues inside |z| < {rho:.4f})"
                                   + (f" with the damping ratio {damping_ratio:g}" if damping_ratio is not None else "")
                                   + " cannot be reached by state feedback" + where)
-            if pb.feasible(pb.base + [L >> 0 for L in pb.limits]) is None:
+            if pb.feasible(pb.base + hard(pb.limits)) is None:
                 raise DesignError(f"lmi: the decay rate {decay_rate:g}/s cannot be reached within the input limits "
                                   f"({', '.join(VIRTUAL[i] for i in pb.b.inputs)} within their ranges)" + where)
             for (p, _), C in zip(pb.points, pb.contain):
-                if pb.feasible(pb.base + [L >> 0 for L in pb.limits] + [C >> 0]) is None:
+                if pb.feasible(pb.base + hard(pb.limits + [C])) is None:
                     raise DesignError(f"lmi: the perturbation {p} cannot be held without saturation at "
                                       f"decay rate {decay_rate:g}/s (input-limit LMIs with its containment)" + where)
-            raise DesignError("lmi: the perturbations together cannot be held without saturation" + where)
+            raise DesignError(f"lmi: the perturbations together cannot be held without saturation at decay rate "
+                              f"{decay_rate:g}/s" + where)
         solvers.append(used)
     used = ", ".join(sorted(set(solvers)))
     X = np.zeros((N, N))

@@ -895,9 +895,9 @@ static void non_finite_states(const double *x, char *text, size_t size)
 }
 
 /* Each communication step of length h is covered exactly: a sub-step is cut to what is left
- * of it if it would end within 1e-9 of it or beyond, and to half of what is left if it would
- * leave less than that half (no sliver steps).  The sub-steps go to the grid phases
- * (next_grid_phase).  The time step never exceeds 1/(f N) (on the
+ * of it if it would end within 1e-9 of it or beyond.  The sub-steps go to the grid phases
+ * (next_grid_phase); one that the damping or a command's filter limits instead takes half of
+ * what is left if it would leave less than that half (no sliver steps).  The time step never exceeds 1/(f N) (on the
  * smooth stretches SMOOTH_STRETCH / (f N)) with f the larger of the commanded and the filtered
  * frequency, nor tau / 4 while a command is being filtered in (the wings' rates then change on
  * the time scale tau), nor the damping's bound.  The step is atomic: on any refusal the instance
@@ -973,8 +973,11 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
             smooth = 0;
             limited = 1;
         }
+        /* a step to a grid phase goes there (a split at the communication point is on the grid's
+         * terms: halving it would only add a step); a limited step that would leave less than
+         * itself takes half of what is left (no slivers) */
         if (dt >= left * (1.0 - 1e-9)) dt = left;
-        else if (dt > 0.5 * left) dt = 0.5 * left;
+        else if (limited && dt > 0.5 * left) dt = 0.5 * left;
         if (!(dt > 0.0) || left - dt == left) {
             snprintf(msg->text, sizeof msg->text, "the internal time step %.17g s makes no progress on the %.17g s "
                      "left of the communication step; the step is rejected and the state kept", dt, left);

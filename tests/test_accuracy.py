@@ -32,8 +32,11 @@ def test_error_sample_is_the_first_output_after_the_wingbeats():
 
 def test_errors_fall_with_the_steps(fmu, species):
     """The benchmark's start and a lateral one: at 4 N steps per wingbeat the error is at least
-    ten times smaller than at N = 72 (slower than the methods' orders, docs/model.md, but it
-    converges; the symmetric starts' 1e-6 at the default is tests/test_standards.py's)."""
+    ten times smaller than at N (slower than the methods' orders, docs/model.md, but it
+    converges; the symmetric starts' 1e-6 at the default is tests/test_standards.py's).  The
+    error is erratic in N (for the sideslip start it changes several-fold between N = 68, 72
+    and 76), so the largest at N = 68, 72, 76 is compared with the largest at four times each."""
+    near = [68, 72, 76]
     for name in ("bench", "sideslip"):
-        e72, e288 = (e.max() for e in accuracy.step_errors(fmu, species, accuracy.STARTS[name], [72, 288]))
-        assert e288 < e72 / 10, (name, e72, e288)
+        e = [x.max() for x in accuracy.step_errors(fmu, species, accuracy.STARTS[name], near + [4 * n for n in near])]
+        assert max(e[3:]) < max(e[:3]) / 10, (name, e)

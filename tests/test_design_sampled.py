@@ -17,7 +17,7 @@ from design.hinfsyn import hinfsyn
 from design.lmitools import decoupled_blocks
 from design.lqr import bryson_weights, disturbance_scale, lqr
 from design.mixer import VIRTUAL
-from design.plant import Plant
+from design.plant import DiscretePlant, Plant
 from design.scaled import scaled_model
 from design.verify import SCENARIOS, controller_reference, simulate_closed_loop, with_orbit_reference
 from pyfmu import analysis
@@ -118,20 +118,27 @@ def test_hinf_gamma_is_reproducible(plant, period, bound):
     assert a == pytest.approx(b, rel=1e-4)
 
 
-def test_hinf_on_the_map_survives_the_maps_own_noise(sampled_plant, hinf_sampled, bound):
-    """The map comes from finite differences of FMU runs, so roundoff in the FMU moves its entries
-    by about 1e-7 relative (a cheaper sin and cos, 5e-13 in the states, moved the lateral block's
-    least gamma from 1.942 to 1.914 and then the design found no margin at 1.005 times it).  At
-    five such perturbations the design must still be certified, with the same least gamma."""
-    def perturbed(seed):
-        rng = np.random.default_rng(seed)
-        return dataclasses.replace(sampled_plant, **{
-            k: getattr(sampled_plant, k) * (1 + 1e-7 * rng.standard_normal(getattr(sampled_plant, k).shape))
-            for k in ("Phi", "Phi_lag", "Gamma_first", "Gamma_second", "Gamma_w")})
+def test_hinf_on_the_map_survives_the_maps_own_noise(hinf_sampled, bound):
+    """The map comes from finite differences of FMU runs, so the FMU's integration error and
+    roundoff move its entries (a cheaper sin and cos, 5e-13 in the states, moved the lateral
+    block's least gamma from 1.942 to 1.914, and then the design found no margin at 1.005 times
+    it; with the least gamma taken over the same bounded X as the margin, Clarabel still ended
+    the margin solve inaccurate, with a positive margin, on one of these maps).  On maps made with
+    other integration steps (which move them by about 1e-6, keeping the left-right mirror symmetry
+    that decouples the blocks; over 22 step counts the least gamma spread by 3e-5 relative) the
+    design must still be certified, with the same least gamma within 2e-4 relative (issue 9's
+    reproducibility: three digits)."""
+    from pyfmu.sampled import sampled_linear_model, sampled_trim
+    a = analysis.analysis("drosophila")
+    sp = a.species
+    trim = sampled_trim(a.fmu, a.trim.inputs, sp.wing_length)
     base = hinf_sampled.certificate["gamma_optimal"]
-    for seed in range(5):
-        cert = hinf(perturbed(seed), sampled_plant.sample_time, delay=DELAY, disturbance_bound=bound).certificate
-        assert cert["gamma_optimal"] == pytest.approx(base, rel=1e-4), seed
+    for steps in (432, 608, 688):   # the old first solve failed at 432 and 688, the margin solve at 608
+        lm = sampled_linear_model(a.fmu, trim, sp.wing_length, sp.mass, sp.gravity, delay=DELAY,
+                                  steps_per_wingbeat=steps)
+        plant = DiscretePlant.from_dict(lm.to_dict())
+        cert = hinf(plant, plant.sample_time, delay=DELAY, disturbance_bound=bound).certificate
+        assert cert["gamma_optimal"] == pytest.approx(base, rel=2e-4), steps
 
 
 def test_hinfsyn_on_the_map_reports_its_own_stability(hinfsyn_sampled):

@@ -256,7 +256,9 @@ def part_speed(s: Setup) -> dict:
     single_diff = (np.abs(low["single_body"] - body[-1]) / error_scale(body, len(body) - 1)).max()
     print(f"low-level loop trajectory bit-identical to simulate_fmu's: {'yes' if np.array_equal(low['body'], body) else 'NO'}; "
           f"one doStep(1 s) ends {single_diff:.1e} (rel.) from the 1-ms run (other sub-steps)")
-    print(f"target >= {TARGET_SPEED:g}x real time (simulate_fmu path): {STOP_TIME / wall_sim:.1f}x -> "
+    print(f"target >= {TARGET_SPEED:g}x real time for the FMU alone (one doStep, issue 12): "
+          f"{STOP_TIME / low['single']:.1f}x -> {verdict(STOP_TIME / low['single'] >= TARGET_SPEED)}; through FMPy "
+          f"with 1 ms steps (simulate_fmu, its setup and per-call overhead included): {STOP_TIME / wall_sim:.1f}x -> "
           f"{verdict(STOP_TIME / wall_sim >= TARGET_SPEED)}")
     return {"wall_sim": wall_sim, "body": body, **{k: low[k] for k in ("loop", "calls", "single")}}
 

@@ -489,11 +489,16 @@ def phase_step(model: Model, phase: float) -> tuple[float, bool]:
     return (0.5 * to_rough if step > 0.5 * to_rough else step), smooth
 
 
+def grid_tolerance(model: Model) -> float:
+    """A grid phase within this [rad] (SLIVER of the smallest step) counts as reached."""
+    return SLIVER * GRADE_MIN * TWO_PI / model.steps_per_wingbeat
+
+
 def next_grid_phase(model: Model, phase: float) -> tuple[float, bool]:
     """The grid phase the steps march to from ``phase`` (docs/model.md, "Integration"): the grid
     marches by phase_step from each rough phase; a grid phase within SLIVER of the smallest step
     counts as reached.  Returns it and whether its step is a smooth stretch's."""
-    tolerance = SLIVER * GRADE_MIN * TWO_PI / model.steps_per_wingbeat
+    tolerance = grid_tolerance(model)
     base = TWO_PI * math.floor(phase / TWO_PI)
     p0 = phase - base
     g = base + max(r + turn * TWO_PI for r in rough_phases(model) for turn in (-1, 0)
@@ -515,7 +520,7 @@ def cs_step(f: Rhs, x: np.ndarray, h: float, model: Model) -> tuple[np.ndarray, 
     f_max = max(model.commands[0], x[I_FILTER][0])
     h_max = 1.0 / (f_max * model.steps_per_wingbeat)
     left, n, n_rhs = h, 0, 0
-    tolerance = SLIVER * GRADE_MIN * TWO_PI / model.steps_per_wingbeat
+    tolerance = grid_tolerance(model)
     target, target_smooth = next_grid_phase(model, float(x[I_PHASE]))
     while left > 0.0:
         clock = Clock(float(x[I_PHASE]), x[I_FILTER].copy(), model.commands, model.command_time_constant)

@@ -796,9 +796,15 @@ static double phase_step(const ModelData *d, const double rough[6], double psi, 
  * graded from there could reach into a reversal's neighbourhood).  The next grid phase after psi
  * (a grid phase within SLIVER of the smallest step counts as reached), marching from the last rough
  * phase at or before psi; *smooth as phase_step's for that step. */
+/* A grid phase within this [rad] (SLIVER of the smallest step) counts as reached */
+static double grid_tolerance(const ModelData *d)
+{
+    return SLIVER * GRADE_MIN * TWO_PI / d->integer[VR_steps_per_wingbeat];
+}
+
 static double next_grid_phase(const ModelData *d, const double rough[6], double psi, int *smooth)
 {
-    const double tolerance = SLIVER * GRADE_MIN * TWO_PI / d->integer[VR_steps_per_wingbeat];
+    const double tolerance = grid_tolerance(d);
     const double base = TWO_PI * floor(psi / TWO_PI), p0 = psi - base;
     double last = -INFINITY;
     for (int k = 0; k < 6; k++)
@@ -897,11 +903,11 @@ static void non_finite_states(const double *x, char *text, size_t size)
 /* Each communication step of length h is covered exactly: a sub-step is cut to what is left
  * of it if it would end within 1e-9 of it or beyond.  The sub-steps go to the grid phases
  * (next_grid_phase); one that the damping or a command's filter limits instead takes half of
- * what is left if it would leave less than that half (no sliver steps).  The time step never exceeds 1/(f N) (on the
- * smooth stretches SMOOTH_STRETCH / (f N)) with f the larger of the commanded and the filtered
- * frequency, nor tau / 4 while a command is being filtered in (the wings' rates then change on
- * the time scale tau), nor the damping's bound.  The step is atomic: on any refusal the instance
- * keeps its values. */
+ * what is left if it would leave less than that half (no sliver steps).  The time step never
+ * exceeds 1/(f N) (on the smooth stretches SMOOTH_STRETCH / (f N)) with f the larger of the
+ * commanded and the filtered frequency, nor tau / 4 while a command is being filtered in (the
+ * wings' rates then change on the time scale tau), nor the damping's bound.  The step is atomic:
+ * on any refusal the instance keeps its values. */
 int model_step(ModelData *d, double h, ModelMessage *msg)
 {
     double x[N_STATES], rough[6];
@@ -940,7 +946,7 @@ int model_step(ModelData *d, double h, ModelMessage *msg)
     rough_phases(d, rough);
     double left = h;
     int have_k1 = 1;   /* k1 holds f(x) */
-    const double tolerance = SLIVER * GRADE_MIN * TWO_PI / N;
+    const double tolerance = grid_tolerance(d);
     int target_smooth;
     double target = next_grid_phase(d, rough, x[S_wing_phase], &target_smooth);
     for (long n = 1; left > 0.0; n++) {

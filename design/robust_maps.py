@@ -34,10 +34,18 @@ every virtual command stays within its range, and E holds the listed perturbatio
 The remainder, by default (``remainder_as="points"``), is not a ball: its distances are large
 next to the maps' own size (Drosophila: about a third of the longitudinal and half of the
 lateral block's norm), far beyond what one Lyapunov function holds as unstructured
-uncertainty.  Instead the design is solved at the vertices, every remainder plant is checked,
-and those where V does not decay fast enough are added as constraint points (up to
-CUTTING_ROUNDS rounds, as ``design.robust`` adds sampled deltas).  The decay rate, unless
-given, is RATE_FRACTION of the largest at which the vertex LMIs hold (bisection per block).
+uncertainty.  Instead the design is solved at the vertices and every remainder plant is
+checked: under the gain, it must have a Lyapunov ellipsoid of its own at the rate
+(``plant_ellipsoid``: an LMI in X alone, with the commands within their ranges on it and the
+perturbations inside).  A plant without one is added to the block's constraint points (the
+CUTTING_PLANTS with the least margin per round, up to CUTTING_ROUNDS rounds, per block: a plant
+that only the lateral block misses does not enlarge the longitudinal one).  The decay rate, unless
+given, starts at RATE_FRACTION of DEFAULT_DECAY_RATE and is halved until every block holds it
+with all its remainder plants, the cheapest block first.  (The vertices' own ellipsoids, or
+their interpolant's, are no certificate for most remainder plants of Drosophila's family, even
+next to the nominal: the map is not linear in the roll inertia between the two ends of its
+range; and the unsteady terms, the low hinge and the drawn plants lie far outside the vertices'
+hull, so the design holds a slow decay, docs/design.md.)
 
 A Lyapunov function per vertex (``lyapunov="vertex"``, the default; ``_Block``): X_j at each
 point and a common slack G in place of X in M_j = F_j G + G_j L (de Oliveira, Bernussou &
@@ -47,13 +55,13 @@ with time (the parameters and the delay are constants of a plant) decays at the 
 ellipsoid, where its commands stay within their ranges and the perturbations are inside.  Far
 less conservative than one X: for Drosophila's default vertices the longitudinal block, which has
 no common Lyapunov function at all within the input limits, holds 12.5/s (docs/design.md).  The
-remainder plants are checked in the ellipsoid of their interpolant's X(w) and added as points
-where they do not decay at the rate in it.
+remainder plants are checked in the ellipsoid of their interpolant's X(w).
 
 What is proved and what is measured.  Proved (checked on the numbers after the solve, on the
-full model with the entries that couple the blocks): V decays at the rate at every map of the
-family -- the vertices and the remainder plants -- and so on their convex hull, the contraction
-|P^1/2 A P^-1/2| being convex in the closed-loop map A.  Measured, not proved: that the plants
+full model with the entries that couple the blocks): V decays at the rate on the vertices'
+convex hull, each plant of it in its own ellipsoid (one Lyapunov function: the contraction
+|P^1/2 A P^-1/2| is convex in the closed-loop map A); each remainder plant decays at the rate
+in its interpolant's ellipsoid, at that plant alone.  Measured, not proved: that the plants
 of the declared box lie in that hull: the vertices span only the dominant parameters and the
 delay nodes, the other parameters reach it through the remainder plants only; the maps are
 linearizations of the FMU at each plant's own trim.  What happens beyond the linearization (large
@@ -74,8 +82,10 @@ from .plant import DiscretePlant
 from .scaled import scaled_discrete_model
 
 DEFAULT_DECAY_RATE = 20.0  # [1/s] the most the bisection asks for
-RATE_FRACTION = 0.9        # the design's rate: this fraction of the largest feasible one (a margin)
-CUTTING_ROUNDS = 3
+RATE_FRACTION = 0.9        # the first rate tried: this fraction of DEFAULT_DECAY_RATE
+LEAST_DECAY_RATE = 0.05    # [1/s] the halving of the rate stops below this (DesignError)
+CUTTING_ROUNDS = 2         # rounds of remainder plants added as constraint points, per block and rate
+CUTTING_PLANTS = 4         # plants added per round: those with the least margin
 MARGIN_CAP = 1e3
 FEASIBLE_MARGIN = 1e-7
 # An entry links two blocks above this fraction of the largest (over the plants).  On the sampled
@@ -163,7 +173,9 @@ class _Block:
             return cp.bmat([[a, np.zeros((nfree, nf))], [np.zeros((nf, nfree)), b]]) if nf else a
 
         def bounded(X):
-            return [X >> t * I, X << MARGIN_CAP * I]
+            # X >= t I follows from the pole LMI's first block (rho X >= t I); a cap on the trace
+            # (a linear row, not another PSD cone) keeps the margin maximization bounded
+            return [cp.trace(X) <= MARGIN_CAP * nb]
         self.W1 = cp.Variable((mb, nfree))
         W = cp.hstack([self.W1, np.zeros((mb, nf))]) if nf else self.W1
         if lyapunov == "common":
@@ -199,11 +211,20 @@ class _Block:
         if lyapunov == "common":
             self.limits = [sym(cp.bmat([[np.ones((1, 1)), self.W1[r:r + 1, :]], [self.W1[r:r + 1, :].T, self.X1]]))
                            >> t * np.eye(nfree + 1) for r in range(mb)] if limits else []
+            self.contain = [sym(cp.bmat([[np.ones((1, 1)), z[None, :]], [z[:, None], self.Xs[0]]]))
+                            >> t * np.eye(nb + 1) for z in contain]
         else:
-            self.limits = [sym(cp.bmat([[np.ones((1, 1)), W[r:r + 1, :]], [W[r:r + 1, :].T, S + S.T - X]]))
-                           >> t * np.eye(nb + 1) for X in self.Xs for r in range(mb)] if limits else []
-        self.contain = [sym(cp.bmat([[np.ones((1, 1)), z[None, :]], [z[:, None], X]])) >> t * np.eye(nb + 1)
-                        for X in (self.Xs[:1] if lyapunov == "common" else self.Xs) for z in contain]
+            # one cone per point for all the inputs: [[U, W], [W^T, S + S^T - X_j]] >= 0 with
+            # diag(U) <= 1 holds iff every row r has W_r (S + S^T - X_j)^-1 W_r^T <= 1; and
+            # [[1, z^T], [z, X]] >= 0 iff X - z z^T >= 0.  Fewer and smaller cones: Clarabel's cost
+            # is in the dense KKT blocks of the cones (Drosophila's blocks: 2.5x and 1.9x faster)
+            self.limits = []
+            if limits:
+                for X in self.Xs:
+                    U = cp.Variable((mb, mb), symmetric=True)
+                    self.limits += [sym(cp.bmat([[U, W], [W.T, S + S.T - X]])) >> t * np.eye(nb + mb),
+                                    cp.diag(U) <= 1.0]
+            self.contain = [sym(X - np.outer(z, z)) >> t * I for X in self.Xs for z in contain]
 
     def solve(self, which=("pole", "limits", "contain"), solver=None):
         import cvxpy as cp
@@ -243,56 +264,82 @@ def _block_problem(blk, points, n, m, delta, rho, input_limits, contain, lyapuno
                   delta, rho, input_limits, [z[s] for z in contain], lyapunov)
 
 
-def largest_decay_rate(blk, points, n, m, delta, T, input_limits, contain, solver=None, high=DEFAULT_DECAY_RATE,
-                       relative_tolerance=0.25, lyapunov="common") -> float:
-    """The largest decay rate [1/s] (to relative_tolerance, at most ``high``) at which the block's
-    LMIs are feasible at the points, by bisection; 0 if not even at rho = 1 (DesignError)."""
-    def ok(rate):
-        return _block_problem(blk, points, n, m, delta, math.exp(-rate * T), input_limits, contain,
-                              lyapunov).solve(solver=solver) is not None
-    if ok(high):
-        return high
-    if not ok(0.0):
-        return 0.0
-    lo = 0.0
-    while high - lo > relative_tolerance * max(lo, 1.0):
-        mid = 0.5 * (lo + high)
-        lo, high = (mid, high) if ok(mid) else (lo, mid)
-    return lo
+def _solve_block(blk, points, n, m, delta, rho, input_limits, contain, solver=None, lyapunov="common"):
+    """The block's LMIs at the points, solved at the radius rho: (the _Block, the solver's name or
+    None when they do not hold)."""
+    pb = _block_problem(blk, points, n, m, delta, rho, input_limits, contain, lyapunov)
+    return pb, pb.solve(solver=solver)
 
 
-def robust_lmi(points, n, m, blocks, deltas, rho, input_limits, contain, solver=None, label=str,
-               lyapunov="common"):
-    """Solve the block LMIs at the points; (K_s on z, [X_j on z per point] (block-diagonal over
-    the blocks; the same X at every point for a common Lyapunov function), the slack S on z (X
-    itself for a common one), per-block info)."""
-    N = points[0][0].shape[0]
-    K_s, S_full = np.zeros((m, N)), np.zeros((N, N))
-    X_full = [np.zeros((N, N)) for _ in points]
-    what = "one Lyapunov function" if lyapunov == "common" else "a Lyapunov function per map (common slack)"
-    info = []
-    for b, blk in enumerate(blocks):
-        i = blk.inputs
-        pb = _block_problem(blk, points, n, m, deltas[b], rho, input_limits, contain[b], lyapunov)
-        used = pb.solve(solver=solver)
-        if used is None:
-            if pb.solve(("pole",), solver) is None:
-                raise DesignError(f"robust: the decay rate (|z| < {rho:.4f}) cannot be held with {what} "
-                                  f"over the {len(points)} maps and the remainder "
-                                  f"{deltas[b]:.3g} of block {label(blk)}")
-            if input_limits and pb.solve(("pole", "limits"), solver) is None:
-                raise DesignError(f"robust: the decay rate (|z| < {rho:.4f}) over the maps cannot be held "
-                                  f"within the input limits (block {label(blk)})")
-            raise DesignError(f"robust: the perturbations cannot be held without saturation over the maps "
-                              f"(block {label(blk)})")
-        s = pb.states
-        for Xj, X in zip(X_full, pb.Xs):
-            Xj[np.ix_(s, s)] = X.value
-        S_full[np.ix_(s, s)] = pb.slack.value
-        K_s[np.ix_(i, s[:pb.nfree])] = pb.gain()
-        info.append({"solver": used, "margin": float(pb.t.value),
-                     "eps": float(pb.eps.value) if pb.eps is not None else 0.0})
-    return K_s, X_full, S_full, info
+def _why_not(pb, rho, what, npoints, delta, input_limits, solver, label) -> str:
+    """The message of a DesignError for the block whose LMIs do not hold: which of them fails."""
+    if pb.solve(("pole",), solver) is None:
+        return (f"robust: the decay rate (|z| < {rho:.4f}) cannot be held with {what} over the {npoints} maps "
+                f"and the remainder {delta:.3g} of block {label}")
+    if input_limits and pb.solve(("pole", "limits"), solver) is None:
+        return f"robust: the decay rate (|z| < {rho:.4f}) over the maps cannot be held within the input limits (block {label})"
+    return f"robust: the perturbations cannot be held without saturation over the maps (block {label})"
+
+
+class _PlantEllipsoid:
+    """The LMI of ``plant_ellipsoid`` for one block's size, compiled once (cvxpy parameters: the
+    closed loop A, rho and K_r^T K_r), solved for plant after plant."""
+
+    def __init__(self, nb: int, mb: int, contain, input_limits: bool):
+        import cvxpy as cp
+        # rho^2 X - A X A^T, with vec(A X A^T) = (A kron A) vec(X): an nb x nb cone, a quarter of the
+        # rows of [[rho X, A X], [X A^T, rho X]] (Clarabel's time is in its cones' dense blocks)
+        self.AA, self.rho2 = cp.Parameter((nb * nb, nb * nb)), cp.Parameter(nonneg=True)
+        self.KK = [cp.Parameter((nb, nb), PSD=True) for _ in range(mb)] if input_limits else []
+        self.X, self.t = cp.Variable((nb, nb), symmetric=True), cp.Variable()
+        X, t = self.X, self.t
+        AXA = cp.reshape(self.AA @ cp.vec(X, order="F"), (nb, nb), order="F")
+        cons = [sym(self.rho2 * X - AXA) >> t * np.eye(nb), X >> t * np.eye(nb),   # X > 0 is no longer implied
+                cp.trace(X) <= MARGIN_CAP * nb, t <= 1.0]
+        cons += [cp.trace(KK @ X) <= 1.0 for KK in self.KK]          # K_r X K_r^T = <K_r^T K_r, X>
+        cons += [sym(X - np.outer(z, z)) >> t * np.eye(nb) for z in contain]
+        self.problem = cp.Problem(cp.Maximize(t), cons)
+
+    def __call__(self, A, K, rho, solver=None):
+        """(X or None, the margin t) for the closed loop A under the gain K at the radius rho."""
+        self.AA.value, self.rho2.value = np.kron(A, A), rho * rho
+        for r, KK in enumerate(self.KK):
+            KK.value = np.outer(K[r], K[r])
+        ok = lambda: self.t.value is not None and self.t.value >= FEASIBLE_MARGIN   # noqa: E731
+        used = solve(self.problem, solver, options=CLARABEL_1E7, fallback=False, accept_inaccurate=ok)
+        t = float(self.t.value) if self.t.value is not None else -math.inf
+        return (sym(self.X.value) if used is not None and ok() else None), t
+
+
+def plant_ellipsoid(A, K, rho, contain, input_limits, solver=None):
+    """A Lyapunov ellipsoid of its own for the closed loop A = F - G K of one plant (scaled, on a
+    block's states), K fixed: X > 0 with A X A^T < rho^2 X (V = z^T X^-1 z falls by rho^2 every
+    period), K_r X K_r^T <= 1 for every command r (with input_limits: on the ellipsoid every
+    command within its range) and X >= z z^T for the perturbations z (contained); by the margin t
+    of rho^2 X - A X A^T >= t I, X >= t I and X - z z^T >= t I.  X, or None when there is none (a margin
+    below FEASIBLE_MARGIN)."""
+    return _PlantEllipsoid(A.shape[0], K.shape[0], contain, input_limits)(A, K, rho, solver)[0]
+
+
+def remainder_ellipsoids(pb, blk, remainder, rho, contain, input_limits, solver=None, skip=()) -> dict:
+    """For the solved _Block pb: each remainder plant's own Lyapunov ellipsoid on the block's
+    states (``plant_ellipsoid``) under the block's gain, {k: (X or None, margin)}, except the
+    plants in skip.  Any ellipsoid will do for a plant alone; the vertices' X_j, or their
+    interpolant's X(w), are one choice among them and for Drosophila's family fail even at plants
+    next to the nominal (the map is not linear in the roll inertia between its two ends).  A plant
+    whose closed loop has a spectral radius >= rho has none (Lyapunov), without a solve."""
+    s, i = pb.states, blk.inputs
+    K = np.zeros((len(i), len(s)))
+    K[:, :pb.nfree] = pb.gain()
+    check = _PlantEllipsoid(len(s), len(i), contain, input_limits)
+    out = {}
+    for k, ((F, G), _) in enumerate(remainder):
+        if k in skip:
+            continue
+        A = F[np.ix_(s, s)] - G[np.ix_(s, i)] @ K
+        radius = float(np.max(np.abs(np.linalg.eigvals(A))))
+        out[k] = (None, rho - radius) if radius >= rho else check(A, K, rho, solver)
+    return out
 
 
 def lmi_eigenvalue(F, G, K_s, X, S, eps, delta, rho, s, i) -> float:
@@ -322,7 +369,7 @@ def contraction(A, X) -> float:
 def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rate: float | None = None,
                     input_limits: bool = True, perturbations=DEFAULT_PERTURBATIONS, tolerance=None, ranges=None,
                     labels=None, family_info: dict | None = None, solver: str | None = None,
-                    remainder_as: str = "points", lyapunov: str = "vertex") -> StateFeedback:
+                    remainder_as: str = "points", lyapunov: str = "vertex", remainder_labels=None) -> StateFeedback:
     """State feedback with a Lyapunov function per vertex map (or one for all) over the vertex
     maps (``DiscretePlant``s at one sample time, any delays) and the remainder (module docstring).
 
@@ -330,13 +377,14 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
                  flies by default)
     remainder    [(DiscretePlant, {vertex index: weight})]: plants whose distance to their
                  interpolant (the weights, convex, over the vertices) sets each block's delta
-    decay_rate   [1/s]: rho = exp(-decay_rate T); None: RATE_FRACTION of the largest rate at which
-                 every block's LMIs hold at the vertices (bisection, at most DEFAULT_DECAY_RATE)
+    decay_rate   [1/s]: rho = exp(-decay_rate T); None: RATE_FRACTION of DEFAULT_DECAY_RATE, halved
+                 until every block holds it
     input_limits keep the virtual commands within their ranges on the invariant ellipsoid,
                  which holds the perturbations (SI state deviations)
-    remainder_as "points": the remainder plants are further constraint points (the LMIs hold at
-                 every map built, so on their convex hull; their distance to the interpolants is
-                 reported); "ball": each block's largest distance is the delta of the norm-bounded
+    remainder_as "points": each remainder plant must have a Lyapunov ellipsoid of its own at the
+                 rate under the gain (``plant_ellipsoid``), else it joins the block's constraint
+                 points (module docstring); their distance to the interpolants is reported;
+                 "ball": each block's largest distance is the delta of the norm-bounded
                  remainder in the LMIs (module docstring)
     lyapunov     "vertex": X_j per constraint point with a common slack, V = z^T X(a)^-1 z on each
                  plant a of the hull (``_Block``); "common": one X for every plant, which also holds
@@ -361,6 +409,10 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     for r, w in remainder:
         if not w or min(w.values()) < 0 or abs(sum(w.values()) - 1) > 1e-9 or max(w) >= len(vertices):
             raise DesignError(f"robust: remainder weights {w} are not convex weights over the {len(vertices)} vertices")
+    remainder_names = list(remainder_labels) if remainder_labels is not None else \
+        [f"remainder plant {k}" for k in range(len(remainder))]
+    if len(remainder_names) != len(remainder):
+        raise DesignError(f"robust: {len(remainder_names)} remainder labels for {len(remainder)} remainder plants")
     x_scale, v_scale = bryson_weights(nominal.states, VIRTUAL, tolerance, ranges)
     L = max(p.whole_periods for p in [*vertices, nominal, *(r for r, _ in remainder)])
     V = [padded_model(p, L, x_scale, v_scale) for p in vertices]
@@ -398,62 +450,113 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
                 zs.append(z)
         contain.append(zs)
     lmi_deltas = [0.0] * len(blocks) if remainder_as == "points" else deltas
-    largest = None
-    if decay_rate is None:
-        largest = [largest_decay_rate(blk, V, n, m, lmi_deltas[b], T, input_limits, contain[b], solver,
-                                      lyapunov=lyapunov) for b, blk in enumerate(blocks)]
-        if min(largest) <= 0:
-            b = int(np.argmin(largest))
-            what = "common Lyapunov function" if lyapunov == "common" else "Lyapunov function per map"
-            raise DesignError(f"robust: no {what} stabilizes the {len(V)} vertex maps of block "
-                              f"{label(blocks[b])}" + (" within the input limits" if input_limits else ""))
-        decay_rate = RATE_FRACTION * min(largest)
-    rho = math.exp(-decay_rate * T)
-    # the vertices, then the remainder plants the solution does not hold at (cutting rounds)
-    points, added, rounds = list(V), [], 0
+    what = "one Lyapunov function" if lyapunov == "common" else "a Lyapunov function per map (common slack)"
+    order = sorted(range(len(blocks)), key=lambda b: len(blocks[b].states))    # the cheapest first
 
-    def remainder_margins():
-        """1 - contraction / rho of each remainder plant not added, with X(w) = sum w_j X_j, w its
-        interpolation weights over the vertices: the X of its interpolant on the hull, on whose
-        ellipsoid the commands stay within range and the perturbations inside (both affine in X,
-        held at the vertices); > 0 where the plant decays at the rate in it."""
-        return {k: 1.0 - contraction(F - G @ K_s, sum(a * Xs[j] for j, a in w.items())) / rho
-                for k, ((F, G), w) in enumerate(R) if k not in added}
+    def design_block(b, rate):
+        """Block b at this rate: its LMIs at the vertices and at the remainder plants added so far;
+        a remainder plant without a Lyapunov ellipsoid of its own under the gain is added (the
+        CUTTING_PLANTS with the least margin, up to CUTTING_ROUNDS rounds).  ((rate, _Block,
+        solver, added, {k: (X, margin)}), None), or (None, the vertex-only _Block when its LMIs do not
+        hold, else None)."""
+        r_b = math.exp(-rate * T)
+        added = []
+        for round_ in range(CUTTING_ROUNDS + 1):
+            pb, used = _solve_block(blocks[b], [*V, *(R[k][0] for k in added)], n, m, lmi_deltas[b], r_b,
+                                    input_limits, contain[b], solver, lyapunov)
+            if used is None:
+                return None, (pb if not added else None)
+            if remainder_as != "points":
+                return (rate, pb, used, [], {}), None
+            ells = remainder_ellipsoids(pb, blocks[b], R, r_b, [z[pb.states] for z in contain[b]], input_limits,
+                                        solver, skip=added)
+            missing = sorted((t, k) for k, (X, t) in ells.items() if X is None)
+            if not missing:
+                return (rate, pb, used, added, ells), None
+            if round_ == CUTTING_ROUNDS:
+                return None, None
+            added += [k for _, k in missing[:CUTTING_PLANTS]]
+        return None, None
+
+    # the rate: RATE_FRACTION of DEFAULT_DECAY_RATE, halved until every block holds it (the cheapest
+    # block first; a block solved at a higher rate is solved again at the lower one)
+    searched = decay_rate is None
+    rate = RATE_FRACTION * DEFAULT_DECAY_RATE if searched else decay_rate
+    solved, tried = [None] * len(blocks), []
     while True:
-        K_s, Xs, S, info = robust_lmi(points, n, m, blocks, lmi_deltas, rho, input_limits, contain, solver, label,
-                                      lyapunov)
-        if remainder_as != "points" or rounds == CUTTING_ROUNDS:
+        stale = [b for b in order if solved[b] is None or solved[b][0] != rate]
+        if not stale:
             break
-        if lyapunov == "common":
-            half = sqrtm_psd(Xs[0])
-            ranked = sorted(((float(np.linalg.norm(np.linalg.solve(half, (F - G @ K_s) @ half), 2)), k)
-                             for k, ((F, G), _) in enumerate(R) if k not in added), reverse=True)
-            violators = [k for c, k in ranked[:4] if c >= rho * (1 - 1e-6)]
-        else:                       # at the interpolant's X(w) = sum w_j X_j over the vertices
-            violators = [k for c, k in sorted((c, k) for k, c in remainder_margins().items())[:4] if c <= 0]
-        if not violators:
+        for b in stale:
+            result, vertex_only = design_block(b, rate)
+            if result is not None:
+                solved[b] = result
+                continue
+            why = ("its LMIs at the vertices do not hold" if vertex_only is not None else
+                   f"remainder plants without a Lyapunov ellipsoid of their own after {CUTTING_ROUNDS} rounds of "
+                   f"{CUTTING_PLANTS} added")
+            tried.append({"decay_rate": rate, "block": label(blocks[b]), "outcome": why})
+            if not searched or rate / 2 < LEAST_DECAY_RATE:
+                if vertex_only is not None:
+                    raise DesignError(_why_not(vertex_only, math.exp(-rate * T), what, len(V), lmi_deltas[b],
+                                               input_limits, solver, label(blocks[b])))
+                raise DesignError(f"robust: at {rate:.3g}/s block {label(blocks[b])} has {why}"
+                                  + ("" if searched else " (the given decay rate)"))
+            rate /= 2
             break
-        added += violators
-        points += [R[k][0] for k in violators]
-        rounds += 1
+    decay_rate = rate
+    rho = math.exp(-decay_rate * T)
+    # the constraint points: the vertices and every remainder plant added to some block; in a block
+    # it was not added to, a plant's X is its own ellipsoid there
+    union = sorted({k for b in range(len(blocks)) for k in solved[b][3]})
+    points = [*V, *(R[k][0] for k in union)]
+    K_s, S = np.zeros((m, N)), np.zeros((N, N))
+    Xs = [np.zeros((N, N)) for _ in points]
+    lmi_pairs, info = [], []            # (point, block) where the point is one of the block's LMIs
+    for b, blk in enumerate(blocks):
+        _, pb, used, added, ells = solved[b]
+        sb = pb.states
+        for p in range(len(points)):
+            if p < len(V):
+                j = p
+            else:
+                k = union[p - len(V)]
+                j = len(V) + added.index(k) if k in added else None
+            Xs[p][np.ix_(sb, sb)] = pb.Xs[j].value if j is not None else ells[k][0]
+            if j is not None:
+                lmi_pairs.append((p, b))
+        S[np.ix_(sb, sb)] = pb.slack.value
+        K_s[np.ix_(blk.inputs, sb[:pb.nfree])] = pb.gain()
+        info.append({"solver": used, "margin": float(pb.t.value),
+                     "eps": float(pb.eps.value) if pb.eps is not None else 0.0,
+                     "added_remainder_plants": [remainder_names[k] for k in added]})
 
     # the certificate, on the numbers
-    lmi_min = min(lmi_eigenvalue(F, G, K_s, X, S, info[b]["eps"], lmi_deltas[b], rho, blk.states, blk.inputs)
-                  for (F, G), X in zip(points, Xs) for b, blk in enumerate(blocks))
+    lmi_min = min(lmi_eigenvalue(*points[p], K_s, Xs[p], S, info[b]["eps"], lmi_deltas[b], rho, blocks[b].states,
+                                 blocks[b].inputs) for p, b in lmi_pairs)
+    # on the full model at the vertices (an added plant's X is its own ellipsoid in the other blocks)
     lmi_full = min(lmi_eigenvalue(F, G, K_s, X, S, 0.0, 0.0, rho, list(range(N)), list(range(m)))
-                   for (F, G), X in zip(points, Xs)) if remainder_as == "points" else None
+                   for (F, G), X in zip(V, Xs)) if remainder_as == "points" else None
 
     def at(F, G, X):                # (contraction in X, spectral radius) of the closed loop
         A = F - G @ K_s
         return contraction(A, X), float(np.max(np.abs(np.linalg.eigvals(A))))
     at_points = [at(F, G, X) for (F, G), X in zip(points, Xs)]
     at_vertices = at_points[:len(V)]
-    if lyapunov == "common":
+    # the other remainder plants: each in its own ellipsoids (block-diagonal), on the full model
+    own = []
+    if remainder_as == "points":
+        for k in range(len(R)):
+            if k in union:
+                continue
+            Xk = np.zeros((N, N))
+            for b in range(len(blocks)):
+                st = solved[b][1].states
+                Xk[np.ix_(st, st)] = solved[b][4][k][0]
+            own.append(Xk)
+        at_remainder = [at(*R[k][0], Xk) for k, Xk in zip([k for k in range(len(R)) if k not in union], own)]
+    else:
         at_remainder = [at(F, G, Xs[0]) for (F, G), _ in R]
-    else:                           # the added plants at their own X, the others at their interpolant's
-        own = {k: at_points[len(V) + j] for j, k in enumerate(added)}
-        at_remainder = [own[k] if k in own else at(F, G, sum(a * Xs[j] for j, a in w.items()))
-                        for k, ((F, G), w) in enumerate(R)]
     vertex_contraction = max(c for c, _ in at_vertices)
     vertex_radius = max(r for _, r in at_vertices)
     lag = list(range(n, n + m))
@@ -465,15 +568,15 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     if max(max(c, r) for c, r in at_points) >= rho:
         failures.append(f"at the constraint points (full model) contraction {max(c for c, _ in at_points):.5f}, "
                         f"spectral radius {max(r for _, r in at_points):.5f} against rho {rho:.5f}")
-    if remainder_as == "points" and at_remainder and max(max(c, r) for c, r in at_remainder) >= rho:
+    if at_remainder and max(max(c, r) for c, r in at_remainder) >= rho:
         failures.append(f"at the remainder plants (full model) contraction {max(c for c, _ in at_remainder):.5f} "
-                        f"against rho {rho:.5f} after {rounds} rounds of added plants")
+                        f"against rho {rho:.5f}")
     if np.any(K_s[:, lag]):
         failures.append("the gain reads the command filter's state")
     peak, contained = None, []
     if input_limits:
-        peak = float(max(np.sqrt(K_s[r] @ X @ K_s[r]) for r in range(m) for X in Xs))
-        for X in (Xs[:1] if lyapunov == "common" else Xs):
+        peak = float(max(np.sqrt(K_s[r] @ X @ K_s[r]) for r in range(m) for X in [*Xs, *own]))
+        for X in [*(Xs[:1] if lyapunov == "common" else Xs), *own]:
             for b, blk in enumerate(blocks):
                 Xb = X[np.ix_(blk.states, blk.states)]
                 contained += [float(z[blk.states] @ np.linalg.solve(Xb, z[blk.states])) for z in contain[b]]
@@ -496,7 +599,7 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     si = np.diag(1 / np.concatenate([x_scale, v_scale, np.tile(v_scale, L)]))
     P_si = [si @ np.linalg.inv(X) @ si for X in (Xs[:1] if lyapunov == "common" else Xs)]
     labels = list(labels) if labels is not None else [f"vertex {j}" for j in range(len(V))]
-    point_labels = [*labels, *(f"remainder plant {k}" for k in added)]
+    point_labels = [*labels, *(remainder_names[k] for k in union)]
     if lyapunov == "common":
         lyapunov_fields = {"lyapunov_matrix": P_si[0].tolist()}
         proved = ("the decay rate with the common Lyapunov function V at every map of the family, on the full "
@@ -506,22 +609,26 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
                                                                   "lemma)" if remainder_as == "ball" else ""))
     else:
         lyapunov_fields = {"lyapunov_matrices": [P.tolist() for P in P_si], "lyapunov_points": point_labels}
-        proved = ("the decay rate on the convex hull of the constraint points (the vertices and the added remainder "
-                  "plants), each plant of it with a Lyapunov function V = z^T P(a) z of its own (P(a)^-1 = sum a_j "
-                  "P_j^-1): the extended LMIs with a common slack, affine in the map, checked on the numbers on the "
-                  "full model at every constraint point" + (", and on that plant's invariant ellipsoid every "
+        proved = ("the decay rate on the convex hull of each block's constraint points (the vertices and the "
+                  "remainder plants added to that block), each plant of it with a Lyapunov function V = z^T P(a) z of "
+                  "its own (P(a)^-1 = sum a_j P_j^-1): the extended LMIs with a common slack, affine in the map, "
+                  "checked on the numbers at every constraint point (on the full model at the vertices)" + (", and on that plant's invariant ellipsoid every "
                                                             "command within its range and the perturbations "
                                                             "contained" if input_limits else "")
-                  + "; every other remainder plant decays at the rate in the ellipsoid of its interpolant's "
-                  "P(w) (w its weights over the vertices; the contraction checked on the numbers), on which the "
-                  "commands stay within their ranges and the perturbations inside: at that plant alone, not "
-                  "between it and the hull")
+                  + "; every other remainder plant (and an added one in the blocks it was not added to) decays at "
+                  "the rate in a Lyapunov ellipsoid of its own (an LMI with "
+                  "the gain fixed; the contraction checked on the numbers)" + (", on which the commands stay within "
+                                                                               "their ranges and the perturbations "
+                                                                               "inside" if input_limits else "")
+                  + ": at that plant alone, not between it and the hull")
     certificate = {
         "closed_loop": ("contraction of the common Lyapunov function" if lyapunov == "common" else
                         "the parameter-dependent Lyapunov function's LMIs") + " at every constraint point (full model)",
         "lyapunov": lyapunov, "lmi_min_eigenvalue_full_model": lmi_full,
-        "largest_decay_rate_per_block": largest, "constraint_points": len(points),
-        "added_remainder_plants": [int(k) for k in added], "cutting_rounds": rounds,
+        "constraint_points": len(points),
+        # the rates tried before the design's (halved from RATE_FRACTION * DEFAULT_DECAY_RATE), and why not
+        "decay_rates_refused": tried, "decay_rate_searched": searched,
+        "cutting": {"rounds": CUTTING_ROUNDS, "plants_per_round": CUTTING_PLANTS},
         "value": vertex_contraction, "required_radius": rho, "decay_rate": decay_rate,
         "vertex_max_spectral_radius": vertex_radius, "vertex_max_contraction": vertex_contraction,
         "lmi_min_eigenvalue": lmi_min, "vertices": len(V), "vertex_labels": labels,

@@ -352,14 +352,19 @@ def _robust_maps_claims(cert, blocks) -> list[str]:
               if cert["input_limits"] else "")
     worst = (f"worst contraction {cert['vertex_max_contraction']:.4f}, worst spectral radius "
              f"{cert['vertex_max_spectral_radius']:.4f}, LMI margin {cert['lmi_min_eigenvalue']:.2e}")
+    lowered = "".join(f"; {d['decay_rate']:.3g}/s refused: block {d['block']}, {d['outcome']}"
+                      for d in cert.get("decay_rates_refused") or [])
+    added = "; ".join(f"{len(b['added_remainder_plants'])} remainder plants added to block "
+                      f"({', '.join(s for s in b['states'] if '[' not in s and not s.startswith('lag_'))})"
+                      for b in cert["blocks"] if b.get("added_remainder_plants"))
     if cert.get("lyapunov") == "vertex":
-        others = cert["remainder_plants"] - len(cert["added_remainder_plants"])
         return [f"# PROVED (LMIs, checked on the numbers): decay rate {cert['decay_rate']:g}/s (|z| < "
-                f"{cert['required_radius']:.4f}) on the convex hull of the {cert['constraint_points']} constraint maps "
-                f"({cert['vertices']} vertices, {len(cert['added_remainder_plants'])} remainder plants added), each "
-                f"plant of it with a Lyapunov function of its own (one per map, a common slack): {worst}" + limits,
-                f"# PROVED at each plant alone: the other {others} remainder plants decay at the rate in their "
-                "interpolant's ellipsoid"
+                f"{cert['required_radius']:.4f}) on the convex hull of each block's constraint maps ({cert['vertices']} "
+                f"vertices{'; ' + added if added else ''}), each "
+                f"plant of it with a Lyapunov function of its own (one per map, a common slack): {worst}" + limits
+                + lowered,
+                f"# PROVED at each plant alone: the other remainder plants (of {cert['remainder_plants']}) decay at the rate in "
+                "a Lyapunov ellipsoid of their own (the gain fixed), within the input limits"
                 + (f" (worst contraction {cert['remainder_max_contraction']:.4f})"
                    if cert.get("remainder_max_contraction") is not None else ""),
                 f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks}"]
@@ -367,7 +372,8 @@ def _robust_maps_claims(cert, blocks) -> list[str]:
             f"{cert['required_radius']:.4f}) with one Lyapunov function on the convex hull of the "
             f"{cert['vertices']} vertex" + (f" and {cert['remainder_plants']} remainder" if cert["remainder_as"] ==
                                             "points" else "") + " maps"
-            + ("" if cert["remainder_as"] == "points" else " enlarged by the remainder ball") + ": " + worst + limits,
+            + ("" if cert["remainder_as"] == "points" else " enlarged by the remainder ball") + ": " + worst + limits
+            + lowered,
             f"# MEASURED, not proved: distance of the remainder plants to the polytope (scaled, per block) {blocks}"
             + (f"; worst contraction at them {cert['remainder_max_contraction']:.4f}"
                if cert.get("remainder_max_contraction") is not None else "; no remainder plants")]
@@ -382,8 +388,8 @@ def _robust_lines(cert) -> list[str]:
         return [f"# design model: {cert['vertices']} one-wingbeat maps of the FMU: the vertices of "
                 f"{', '.join(fam['dominant']) or 'no parameter'} (the parameters that move the map most, measured) "
                 f"at the delays {delays} ms; {cert['remainder_plants']} further plants (the other parameters' ends, "
-                "drawn plants) as " + ("constraint points" if cert["remainder_as"] == "points" else
-                                        "the norm-bounded remainder"),
+                "drawn plants) " + ("checked, each in its interpolant's ellipsoid" if cert["remainder_as"] == "points"
+                                    else "as the norm-bounded remainder"),
                 "# ranking (spectral norm of the scaled map's change over each range): " + ", ".join(
                     f"{r['name']} {r['effect']:.3g}" for r in fam["ranking"]),
                 *_robust_maps_claims(cert, blocks),
@@ -475,7 +481,7 @@ def cmd_design(args) -> int:
                                remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
                                input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
                                family_info=fam.summary(), remainder_as=args.remainder or "points",
-                               lyapunov=args.lyapunov or "vertex")
+                               lyapunov=args.lyapunov or "vertex", remainder_labels=[r.label for r in fam.remainder])
     elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")

@@ -299,3 +299,41 @@ def test_cli_maps_options_without_the_maps_design_are_refused(argv, option, caps
     err = capsys.readouterr().err
     assert f"{option}: options of the robust design on the maps" in err and "--model sampled" in err
     assert "Traceback" not in err
+
+
+def test_a_plant_has_an_ellipsoid_of_its_own_exactly_below_its_spectral_radius():
+    """Lyapunov's theorem as the oracle: A X A^T < rho^2 X has a solution X > 0 iff the spectral
+    radius of A is below rho.  A has radius 0.9 (its eigenvalues set by hand) and is far from
+    normal, so the identity is no ellipsoid for it at 0.95."""
+    from design.robust_maps import contraction, plant_ellipsoid
+    rng = np.random.default_rng(3)
+    T = rng.normal(size=(4, 4))
+    A = T @ np.diag([0.9, -0.7, 0.5, 0.2]) @ np.linalg.inv(T)
+    K = np.zeros((1, 4))
+    assert contraction(A, np.eye(4)) > 0.95
+    X = plant_ellipsoid(A, K, 0.95, [], input_limits=False)
+    assert X is not None and np.all(np.linalg.eigvalsh(X) > 0)
+    assert contraction(A, X) < 0.95
+    assert plant_ellipsoid(A, K, 0.88, [], input_limits=False) is None
+
+
+def test_a_plant_ellipsoid_holds_the_perturbation_within_the_input_limit_or_there_is_none():
+    """On paper: the ellipsoid must contain z = (1, 0), so X_11 >= 1, and hold the command k x_1
+    within 1, so k^2 X_11 <= 1: there is one for |k| < 1 and none for |k| > 1 (A = 0.5 I
+    contracts in any ellipsoid at rho 0.9)."""
+    from design.robust_maps import plant_ellipsoid
+    A, z = 0.5 * np.eye(2), np.array([1.0, 0.0])
+    X = plant_ellipsoid(A, np.array([[0.9, 0.0]]), 0.9, [z], input_limits=True)
+    assert X is not None
+    assert z @ np.linalg.solve(X, z) <= 1 + 1e-6 and 0.81 * X[0, 0] <= 1 + 1e-6
+    assert plant_ellipsoid(A, np.array([[1.1, 0.0]]), 0.9, [z], input_limits=True) is None
+    assert plant_ellipsoid(A, np.array([[1.1, 0.0]]), 0.9, [z], input_limits=False) is not None
+
+
+def test_the_remainder_plants_each_have_an_ellipsoid_at_the_rate(controller, family):
+    """The certificate's remainder plants (here the drawn one) are checked on the full model in
+    their own ellipsoids: the contraction below the required radius, none left without one."""
+    cert = controller.certificate
+    assert cert["remainder_plants"] == len(family.remainder) >= 1
+    assert cert["remainder_max_contraction"] < cert["required_radius"]
+    assert cert["decay_rates_refused"] == [] and cert["decay_rate_searched"] is False

@@ -369,7 +369,8 @@ def contraction(A, X) -> float:
 def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rate: float | None = None,
                     input_limits: bool = True, perturbations=DEFAULT_PERTURBATIONS, tolerance=None, ranges=None,
                     labels=None, family_info: dict | None = None, solver: str | None = None,
-                    remainder_as: str = "points", lyapunov: str = "vertex", remainder_labels=None) -> StateFeedback:
+                    remainder_as: str = "points", lyapunov: str = "vertex", remainder_labels=None,
+                    progress=None) -> StateFeedback:
     """State feedback with a Lyapunov function per vertex map (or one for all) over the vertex
     maps (``DiscretePlant``s at one sample time, any delays) and the remainder (module docstring).
 
@@ -409,6 +410,7 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     for r, w in remainder:
         if not w or min(w.values()) < 0 or abs(sum(w.values()) - 1) > 1e-9 or max(w) >= len(vertices):
             raise DesignError(f"robust: remainder weights {w} are not convex weights over the {len(vertices)} vertices")
+    say = progress or (lambda message: None)
     remainder_names = list(remainder_labels) if remainder_labels is not None else \
         [f"remainder plant {k}" for k in range(len(remainder))]
     if len(remainder_names) != len(remainder):
@@ -464,6 +466,8 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
         for round_ in range(CUTTING_ROUNDS + 1):
             pb, used = _solve_block(blocks[b], [*V, *(R[k][0] for k in added)], n, m, lmi_deltas[b], r_b,
                                     input_limits, contain[b], solver, lyapunov)
+            say(f"block {label(blocks[b])} at {rate:.3g}/s, {len(V) + len(added)} maps: "
+                + ("the LMIs hold" if used else "the LMIs do not hold"))
             if used is None:
                 return None, (pb if not added else None)
             if remainder_as != "points":
@@ -471,6 +475,7 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
             ells = remainder_ellipsoids(pb, blocks[b], R, r_b, [z[pb.states] for z in contain[b]], input_limits,
                                         solver, skip=added)
             missing = sorted((t, k) for k, (X, t) in ells.items() if X is None)
+            say(f"  {len(ells) - len(missing)} of {len(ells)} remainder plants have an ellipsoid of their own")
             if not missing:
                 return (rate, pb, used, added, ells), None
             if round_ == CUTTING_ROUNDS:

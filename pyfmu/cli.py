@@ -432,9 +432,9 @@ def cmd_design(args) -> int:
         raise ValueError("--integral-time: give --integral STATES too")
     if ts is None and args.method != "lqr":
         raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
-    # robust: the averaged box unless asked for the maps, which over the declared ranges take many
-    # minutes and may be infeasible (docs/design.md, "Robust design over the declared uncertainty")
-    model = args.model or ("averaged" if ts is None or args.method == "robust" else "sampled")
+    # every design on the one-wingbeat maps by default, robust on the family of maps over the declared
+    # box (about ten minutes for Drosophila; docs/design.md, "Robust design over the declared uncertainty")
+    model = args.model or ("averaged" if ts is None else "sampled")
     decay_rate = args.decay_rate
     if decay_rate is None and not (args.method == "robust" and model == "sampled"):
         decay_rate = 20.0       # robust on the maps: the largest its vertices hold (bisection)
@@ -477,11 +477,14 @@ def cmd_design(args) -> int:
                          delay_range=args.delay_range, nominal_delay=args.delay,
                          remainder_samples=8 if args.remainder_samples is None else args.remainder_samples,
                          seed=args.seed or 0)
+        print(f"robust on the maps: {len(fam.vertices)} vertex maps and {len(fam.remainder)} remainder plants of "
+              f"{args.species} (minutes; --model averaged for the box of derivatives)", file=sys.stderr, flush=True)
         ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
                                remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
                                input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
                                family_info=fam.summary(), remainder_as=args.remainder or "points",
-                               lyapunov=args.lyapunov or "vertex", remainder_labels=[r.label for r in fam.remainder])
+                               lyapunov=args.lyapunov or "vertex", remainder_labels=[r.label for r in fam.remainder],
+                               progress=lambda message: print("  " + message, file=sys.stderr, flush=True))
     elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")
@@ -1019,8 +1022,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="design model: the stroke-averaged linear model, or the flapping hover sampled once per "
                         "wingbeat (trim on the flapping orbit, one-wingbeat map; `hoverfmu sampled`), for lqr, hinf, "
                         "hinfsyn, lmi, robust (a polytope of maps at the vertices of the declared box and delays) "
-                        "and peak (default: sampled, except --continuous and robust: averaged, for robust the "
-                        "+-20%% box of the derivatives)")
+                        "and peak (default: sampled, except --continuous; robust --model averaged: the +-20%% box "
+                        "of the derivatives, seconds instead of minutes)")
     d.add_argument("--out", metavar="FILE", help="write the controller JSON to this file")
     d.add_argument("--json", action="store_true", help="print the controller JSON")
     d.set_defaults(func=cmd_design)

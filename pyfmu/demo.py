@@ -293,8 +293,10 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
              "on an invariant ellipsoid holding 20° perturbations), robust stabilization over a ±20% polytope "
              "of the stability and control derivatives (one Lyapunov function), and the invariant ellipsoid of "
              "the peak-bounded disturbance with its guaranteed attitude and velocity bound. All but the robust "
-             "design are made on the hover sampled once per wingbeat (below); the robust one on the averaged "
-             "model, flown against the orbit at its trim (which drifts). The "
+             "design are made on the hover sampled once per wingbeat (below); the robust one here on the averaged "
+             "model (`design robust --model averaged`), flown against the orbit at its trim (which drifts): "
+             "`hoverfmu design robust`, on the family of one-wingbeat maps over the declared box, takes about ten "
+             "minutes (docs/design.md). The "
              "LMI designs (pole placement, robust, peak) hold their virtual commands within the control ranges "
              "they were designed for.", "",
              _table(["design", "certificate", "synthesis [s]", "verification speed [simulated s per wall-clock s]",

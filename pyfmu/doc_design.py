@@ -85,6 +85,7 @@ def _makers():
         "hinf": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "hinfsyn": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "lmi": (lambda: lmi_pole_placement(S, T, delay=DELAY, decay_rate=20.0), False),
+        # robust: `hoverfmu design robust --model averaged` (the maps' default takes ten minutes)
         "robust": (lambda: robust_pole_placement(A, T, delay=DELAY), True),
         "peak": (lambda: peak_bound(S, T, delay=DELAY, disturbance_bound=bound()), False),
         # the variants the text compares with
@@ -656,7 +657,7 @@ def robust_block() -> str:
               f"| points added by the sample | {a['added_points']} |",
               "", "On the flapping FMU (flown against the orbit at the averaged trim, the virtual commands held "
               f"within their ranges): {_times('robust')}. With `--input-limits` the certificate also bounds the "
-              "peak command over the ellipsoids (`hoverfmu design robust --input-limits --json` prints it)."]
+              "peak command over the ellipsoids (`hoverfmu design robust --model averaged --input-limits --json` prints it)."]
     return "\n".join(lines)
 
 

@@ -275,7 +275,7 @@ def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
         return controller
     monkeypatch.setattr(pyfmu.polytope, "map_family", fake_family)
     monkeypatch.setattr(design.robust_maps, "robust_polytope", fake_design)
-    assert main(["design", "robust", "--model", "sampled", "--dominant", "2", "--delay-range", "0.005", "0.009",
+    assert main(["design", "robust", "--dominant", "2", "--delay-range", "0.005", "0.009",
                  "--decay-rate", "2", "--remainder-samples", "3"]) == 0
     text = capsys.readouterr().out
     assert seen["family"]["dominant"] == 2 and seen["family"]["delay_range"] == [0.005, 0.009]
@@ -286,14 +286,14 @@ def test_cli_design_robust_on_the_maps(monkeypatch, capsys, family, controller):
     assert PARAMETER in text
 
 
-@pytest.mark.parametrize("argv, option", [(["design", "robust", "--dominant", "2"], "--dominant"),
+@pytest.mark.parametrize("argv, option", [(["design", "robust", "--model", "averaged", "--dominant", "2"], "--dominant"),
                                           # (lqr takes --delay-range: one gain over the delays, design.lqr_delays)
                                           (["design", "lmi", "--delay-range", "0.005", "0.009"], "--delay-range"),
                                           (["design", "robust", "--model", "averaged", "--no-input-limits"],
                                            "--no-input-limits")])
 def test_cli_maps_options_without_the_maps_design_are_refused(argv, option, capsys):
-    """The maps design's options are not silently ignored by the default (averaged) robust
-    design or another method: exit 2, a line naming the option and how to ask for the maps."""
+    """The maps design's options are not silently ignored by the averaged robust design or
+    another method: exit 2, a line naming the option and how to ask for the maps."""
     from pyfmu.cli import main
     assert main(argv) == 2
     err = capsys.readouterr().err

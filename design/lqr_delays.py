@@ -53,6 +53,8 @@ import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 from scipy.optimize import minimize
 
+from pyfmu import polytope
+
 from .controller import StateFeedback
 from .lqr import DEFAULT_EFFORT, DEFAULT_INTEGRAL_TIME, DesignError, bryson_weights, lqr
 from .mixer import VIRTUAL, limits_of
@@ -375,9 +377,7 @@ DEFAULT_REMAINDER_SAMPLES = 12
 DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
 NODE_SPACING = 1e-3       # [s] between the nominal plant's delay nodes
 PHASE_NODE_SPACING = 1.75e-3   # [s] between the delay nodes of the maps at other sampling phases
-# the campaign draws the phase; the gain on phase-0 maps alone is unstable near a quarter of the
-# wingbeat, and these three phases were enough for stability at sixteen (docs/campaign.md)
-DEFAULT_PHASES = (0.25, 0.5, 0.75)
+DEFAULT_PHASES = polytope.DEFAULT_PHASES    # why these three: there
 
 
 def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, delay: float = 5e-3,
@@ -425,8 +425,9 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     info = {"nominal_delay_nodes_s": [float(d) for d in nodes], "family": None}
     if family:
         from pyfmu.polytope import map_family
+        # phase 0 only: the phase maps here are the nominal plant's, at their own delay nodes (below)
         fam = map_family(species, dominant=dominant, delay_range=(lo, hi), nominal_delay=lo,
-                         remainder_samples=remainder_samples, seed=seed)
+                         remainder_samples=remainder_samples, seed=seed, phases=())
         drawn = [r for r in fam.remainder if r.label.startswith("drawn")]
         plants += [v.plant for v in fam.vertices] + [r.plant for r in drawn]
         check += [r.plant for r in fam.remainder if not r.label.startswith("drawn")]

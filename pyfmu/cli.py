@@ -459,7 +459,7 @@ def cmd_design(args) -> int:
     elif given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled) "
                          "or of lqr --delay-range")
-    lqr_only = [n for n in given if n in ("--peak", "--peak-weight", "--angle-limit", "--warm-start", "--phases")]
+    lqr_only = [n for n in given if n in ("--peak", "--peak-weight", "--angle-limit", "--warm-start")]
     if on_maps and lqr_only:
         raise ValueError(f"{', '.join(lqr_only)}: options of lqr --delay-range, not of the robust design on the maps")
     if on_maps:
@@ -470,7 +470,7 @@ def cmd_design(args) -> int:
         fam = map_family(args.species, dominant=1 if args.dominant is None else args.dominant,
                          delay_range=args.delay_range, nominal_delay=args.delay,
                          remainder_samples=8 if args.remainder_samples is None else args.remainder_samples,
-                         seed=args.seed or 0)
+                         seed=args.seed or 0, **({} if args.phases is None else {"phases": tuple(args.phases)}))
         ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
                                remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
                                input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
@@ -973,8 +973,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
     d.add_argument("--phases", type=float, nargs="*", default=None, metavar="FRACTION",
                    help="lqr --delay-range: the nominal plant's maps at these other sampling phases (fractions of the "
-                        "wingbeat) join the design maps, at delays 1.75 ms apart (default 0.25 0.5 0.75; no values: "
-                        "phase 0 only)")
+                        "wingbeat) join the design maps, at delays 1.75 ms apart; robust (sampled): the nominal plant "
+                        "at these phases at every delay node, and the drawn plants at their drawn phases, join the "
+                        "remainder plants (default 0.25 0.5 0.75; no values: phase 0 only)")
     d.add_argument("--warm-start", default=None, metavar="FILE",
                    help="lqr --delay-range: start the descent from this controller file's gain (same internal "
                         "states: an earlier lqr --delay-range design of the same range and integrators)")

@@ -24,6 +24,15 @@ its 2^n vertices (Drosophila: fourteen values and the terms, times the delay), s
    two delay nodes around its delay).  The robust design bounds how far these plants are from
    their interpolants (a norm-bounded remainder): measured on these plants, not proved for the
    box.
+4. *phases* (``phases``, by default DEFAULT_PHASES): the campaign samples the state anywhere in
+   the wingbeat (``design.campaign.SAMPLING_PHASE``), so the family also carries the maps at
+   other sampling phases (``pyfmu.sampled.sampled_linear_model``, phase=: the map from the
+   orbit's state at that phase over one wingbeat) as remainder plants: the nominal values at
+   every delay node at each phase, and the drawn plants at the phase the campaign draws for
+   them.  The phase is no vertex dimension: a phase plant gets the weights of the phase-0 plant
+   with its values and delay (the maps at two phases of one orbit are similar matrices, the
+   same multipliers in other coordinates, so no interpolation between phases is meant); the
+   design holds it only as far as the robust design holds its remainder plants.
 """
 from __future__ import annotations
 
@@ -43,22 +52,29 @@ UNSTEADY_GAINS = ("wake_capture_gain", "wake_capture_time", "pitch_axis")   # ac
 DEFAULT_DOMINANT = 1            # the LMIs' cost grows fast with the vertices (docs/design.md)
 DEFAULT_REMAINDER_SAMPLES = 8
 DEFAULT_DELAY_SPACING = 1.0     # [periods]
+# Sampling phases [fractions of the wingbeat] of the maps beside phase 0 (here and in
+# design.lqr_delays): the campaign draws the phase; an LQR gain made on phase-0 maps alone is
+# unstable on the nominal plant near a quarter of the wingbeat, and these three phases were
+# enough for stability at sixteen (docs/campaign.md)
+DEFAULT_PHASES = (0.25, 0.5, 0.75)
 
 
 @dataclass
 class FamilyPlant:
     """One plant of the family: its species values (the changed ones), the unsteady terms,
-    the delay [s] and its map (``design.plant.DiscretePlant``)."""
+    the delay [s], its map (``design.plant.DiscretePlant``) and the sampling phase of the map
+    (a fraction of the wingbeat: the body state read at that phase, ``pyfmu.sampled``)."""
     values: dict
     unsteady: bool
     delay: float
     plant: object
     weights: dict = field(default_factory=dict)    # remainder plants: {vertex index: convex weight}
     label: str = ""
+    phase: float = 0.0
 
     def to_dict(self) -> dict:
         return {"values": dict(self.values), "unsteady_terms": self.unsteady, "delay_s": self.delay,
-                "label": self.label, **({"weights": {str(k): v for k, v in self.weights.items()}}
+                "sampling_phase": self.phase, "label": self.label, **({"weights": {str(k): v for k, v in self.weights.items()}}
                                         if self.weights else {})}
 
 
@@ -72,11 +88,14 @@ class MapFamily:
     vertices: list[FamilyPlant]
     remainder: list[FamilyPlant]
     fmu_runs: int = 0
+    phases: list[float] = field(default_factory=list)   # the sampling phases beside 0 (remainder plants)
 
     def summary(self) -> dict:
         return {"species": self.species, "dominant": list(self.dominant), "ranking": list(self.ranking),
                 "delay_nodes_s": list(self.delays), "vertices": [v.to_dict() for v in self.vertices],
-                "remainder_plants": len(self.remainder), "fmu_runs": self.fmu_runs}
+                "remainder_plants": len(self.remainder), "sampling_phases": [0.0, *self.phases],
+                "remainder_plants_at_other_phases": sum(1 for r in self.remainder if r.phase),
+                "fmu_runs": self.fmu_runs}
 
 
 def with_followers(species: Species, values: dict) -> dict:
@@ -134,7 +153,9 @@ class _Builder:
         p.update({k: bool(unsteady) for k in UNSTEADY_TERMS})
         return p
 
-    def plants(self, values: dict, unsteady: bool, delays) -> list:
+    def plants(self, values: dict, unsteady: bool, delays, phase: float = 0.0) -> list:
+        """The maps at these delays [s], sampled at ``phase`` (a fraction of the wingbeat; the
+        trim is the phase-0 one, the map starts from the orbit's state at that phase)."""
         key = (tuple(sorted(values.items())), bool(unsteady))
         params = self.parameters(values, unsteady)
         if key not in self.trims:
@@ -144,9 +165,11 @@ class _Builder:
         out = []
         for d in delays:
             lm = sampled.sampled_linear_model(self.fmu, tr, self.sp.wing_length, self.sp.mass, self.sp.gravity,
-                                              None, float(d), steps_per_wingbeat=self.steps, parameters=params)
+                                              None, float(d), steps_per_wingbeat=self.steps, parameters=params,
+                                              phase=float(phase))
             self.runs += lm.runs
-            out.append(self._plant_type.from_dict(lm.to_dict(), origin=f"map of {self.sp.name} at {values}"))
+            out.append(self._plant_type.from_dict(lm.to_dict(), origin=f"map of {self.sp.name} at {values}"
+                                                  + (f", phase {phase:g}" if phase else "")))
         return out
 
 
@@ -189,15 +212,24 @@ def _weights(dominant, box, nominal: dict, delays, values: dict, unsteady: bool,
 def map_family(species: str | Path | Species = "drosophila", *, dominant: int = DEFAULT_DOMINANT,
                delay_range: tuple[float, float] | None = None, nominal_delay: float | None = None,
                remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = 0, steps_per_wingbeat: int = 512,
-               include: tuple[str, ...] | None = None, delay_spacing: float = DEFAULT_DELAY_SPACING) -> MapFamily:
+               include: tuple[str, ...] | None = None, delay_spacing: float = DEFAULT_DELAY_SPACING,
+               phases: tuple[float, ...] = DEFAULT_PHASES) -> MapFamily:
     """The family of maps of the module docstring.  delay_range [s]: default the species'
     sensing_delay range (else the nominal delay alone); nominal_delay [s]: default the species'
     sensing_delay value (else 5 ms); include: restrict the box to these parameter names (tests);
-    delay_spacing: the largest distance between delay nodes, in periods."""
+    delay_spacing: the largest distance between delay nodes, in periods.
+
+    phases: sampling phases beside 0 (fractions of the wingbeat, each in (0, 1)).  Each adds a
+    remainder plant per delay node: the nominal values (terms off) sampled at that phase, with
+    the weights of the phase-0 nominal plant at that delay (the phase is no vertex dimension).
+    The same switch puts the drawn remainder plants at the phase the campaign draws for them
+    (``PlantSample.sample_phase``; a fraction of the controller period, here one wingbeat):
+    with phases=() every map is at phase 0, as before the phases were added."""
     from design.campaign import draw_samples
     from design.lqr import bryson_weights
     from design.mixer import VIRTUAL
     from . import analysis
+    phases = _checked_phases(phases)
     a = analysis.analysis(species if not isinstance(species, Species) else species.path)
     sp = a.species if not isinstance(species, Species) else species
     unc = sp.uncertainty.get("sensing_delay")
@@ -259,9 +291,30 @@ def map_family(species: str | Path | Species = "drosophila", *, dominant: int = 
         for s in draw_samples(sp_box, remainder_samples, seed, d0):
             values = {k: v for k, v in s.values.items() if k in box}
             on = s.unsteady and UNSTEADY in box      # the campaign's plants have the terms on
-            plant = builder.plants(values, on, [s.delay])[0]
-            remainder.append(FamilyPlant(values, on, s.delay, plant, label=f"drawn sample {s.index}"))
+            phase = float(s.sample_phase) if phases else 0.0
+            plant = builder.plants(values, on, [s.delay], phase)[0]
+            remainder.append(FamilyPlant(values, on, s.delay, plant, label=f"drawn sample {s.index}"
+                                         + (f", phase {phase:.3f}" if phase else ""), phase=phase))
+    # 4. the nominal plant at the other sampling phases, at every delay node
+    for phase in phases:
+        for d, plant in zip(delays, builder.plants({}, False, delays, phase)):
+            remainder.append(FamilyPlant({}, False, d, plant, label=f"phase {phase:g}, delay {d * 1e3:.2f} ms",
+                                         phase=phase))
     for fp in remainder:
         fp.weights = _weights(chosen, box, {**sp.values, UNSTEADY: 0.0}, delays, {**fp.values}, fp.unsteady, fp.delay)
     return MapFamily(species=sp.name, nominal=nominal, ranking=ranking, dominant=chosen, delays=delays,
-                     vertices=vertices, remainder=remainder, fmu_runs=builder.runs)
+                     vertices=vertices, remainder=remainder, fmu_runs=builder.runs, phases=list(phases))
+
+
+def _checked_phases(phases) -> list[float]:
+    """The sampling phases as floats, each in (0, 1) (phase 0 is the family's own), no repeats."""
+    try:
+        out = [float(ph) for ph in (phases or ())]
+    except (TypeError, ValueError):
+        raise ValueError(f"map_family: phases = {phases!r} must be a sequence of fractions of the wingbeat "
+                         "in (0, 1)") from None
+    bad = [ph for ph in out if not 0.0 < ph < 1.0]
+    if bad or len(set(out)) != len(out):
+        raise ValueError(f"map_family: phases = {tuple(out)} must be distinct fractions of the wingbeat in (0, 1) "
+                         f"(exclusive: phase 0 is the family's own maps){'; not ' + ', '.join(map(str, bad)) if bad else ''}")
+    return out

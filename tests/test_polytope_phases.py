@@ -68,8 +68,8 @@ def test_multipliers_do_not_depend_on_the_phase(family):
 
 def test_the_phase_maps_differ_from_the_phase_0_map(family):
     """Not the phase-0 map again: the scaled map [Phi, Gamma] moves by 0.92 (phase 0.25) and
-    1.42 (0.5) in spectral norm (the ends of the roll inertia's range: 3.06), the state block
-    alone by 0.33 and 0.23."""
+    1.42 (0.5) in spectral norm, a third and a half of what the ends of the roll inertia's range
+    move it (3.06, docs/design.md), the state block alone by 0.33 and 0.23."""
     nominal = family.nominal.plant
     x_scale, v_scale = bryson_weights(nominal.states, VIRTUAL)
     Sx = np.diag(x_scale)
@@ -79,6 +79,8 @@ def test_the_phase_maps_differ_from_the_phase_0_map(family):
             moved[p.phase] = (map_distance(p.plant, nominal, x_scale, v_scale),
                               np.linalg.norm(np.linalg.solve(Sx, (p.plant.Phi - nominal.Phi) @ Sx), 2))
     assert moved[0.25][0] > 0.5 and moved[0.5][0] > 0.5
+    inertia = next(r["effect"] for r in family.ranking if r["name"] == PARAMETER)
+    assert 0.25 < moved[0.25][0] / inertia < 0.55 and 0.25 < moved[0.5][0] / inertia < 0.55
     assert moved[0.25][1] > 0.1 and moved[0.5][1] > 0.1
 
 

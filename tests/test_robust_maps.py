@@ -32,8 +32,10 @@ DELAYS = (5e-3, 9e-3)
 
 @pytest.fixture(scope="module")
 def family():
+    # phase 0 only: the phase maps (tests/test_polytope_phases.py) would add seven constraint
+    # points in two cutting rounds (the design 177 s instead of 13 s, measured)
     return map_family("drosophila", dominant=1, include=(PARAMETER,), remainder_samples=1, delay_spacing=1.0,
-                      delay_range=DELAYS)
+                      delay_range=DELAYS, phases=())
 
 
 def _design(fam, vertices, rate=None, lyapunov="vertex"):

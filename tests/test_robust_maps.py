@@ -32,10 +32,8 @@ DELAYS = (5e-3, 9e-3)
 
 @pytest.fixture(scope="module")
 def family():
-    # phase 0 only: the phase maps (tests/test_polytope_phases.py) would add seven constraint
-    # points in two cutting rounds (the design 177 s instead of 13 s, measured)
     return map_family("drosophila", dominant=1, include=(PARAMETER,), remainder_samples=1, delay_spacing=1.0,
-                      delay_range=DELAYS, phases=())
+                      delay_range=DELAYS)
 
 
 def _design(fam, vertices, rate=None, lyapunov="vertex"):
@@ -58,9 +56,10 @@ def short_delay_controller(family):
     return _design(family, [v for v in family.vertices if v.delay == family.nominal.delay], RATE, "common")
 
 
-def vertex_plant(values: dict, delay: float) -> DiscretePlant:
+def vertex_plant(values: dict, delay: float, phase: float = 0.0) -> DiscretePlant:
     """The one-wingbeat map of the FMU with the named species values, built here: the inertia
-    tensor in the stroke-plane frame written out from the principal inertias and the body angle."""
+    tensor in the stroke-plane frame written out from the principal inertias and the body angle
+    (sampled at ``phase``, a fraction of the wingbeat)."""
     a = analysis.analysis("drosophila")
     sp = a.species
     v = {**sp.values, **values}
@@ -69,7 +68,8 @@ def vertex_plant(values: dict, delay: float) -> DiscretePlant:
               "Izz": v["inertia_roll"] * s * s + v["inertia_yaw"] * c * c,
               "Ixz": s * c * (v["inertia_roll"] - v["inertia_yaw"])}
     tr = sampled.sampled_trim(a.fmu, a.trim.inputs, sp.wing_length, parameters=params)
-    lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, None, delay, parameters=params)
+    lm = sampled.sampled_linear_model(a.fmu, tr, sp.wing_length, sp.mass, sp.gravity, None, delay, parameters=params,
+                                      phase=phase)
     return DiscretePlant.from_dict(lm.to_dict())
 
 
@@ -333,9 +333,26 @@ def test_a_plant_ellipsoid_holds_the_perturbation_within_the_input_limit_or_ther
 
 
 def test_the_remainder_plants_each_have_an_ellipsoid_at_the_rate(controller, family):
-    """The certificate's remainder plants (here the drawn one) are checked on the full model in
+    """The certificate's remainder plants (here the roll inertia's ends, the drawn plant and the
+    nominal plant at other sampling phases) are checked on the full model in
     their own ellipsoids: the contraction below the required radius, none left without one."""
     cert = controller.certificate
     assert cert["remainder_plants"] == len(family.remainder) >= 1
     assert cert["remainder_max_contraction"] < cert["required_radius"]
     assert cert["decay_rates_refused"] == [] and cert["decay_rate_searched"] is False
+
+
+def test_the_design_holds_the_nominal_plant_at_other_sampling_phases(controller, family):
+    """The family carries the nominal plant at the default phases (pyfmu.polytope.DEFAULT_PHASES)
+    as remainder plants; built here from the FMU at a quarter and half a wingbeat at both
+    delays, the file's law closed around it (closed_loop, here) has a spectral radius below the
+    certificate's rate (a plant with an ellipsoid of its own at rho must)."""
+    from pyfmu.polytope import DEFAULT_PHASES
+    cert = controller.certificate
+    assert cert["family"]["sampling_phases"] == [0.0, *DEFAULT_PHASES]
+    assert {(r.phase, r.delay) for r in family.remainder if r.label.startswith("phase ")} \
+        == {(ph, d) for ph in DEFAULT_PHASES for d in DELAYS}
+    for phase in (0.25, 0.5):
+        for delay in DELAYS:
+            A, _ = closed_loop(controller, vertex_plant({}, delay, phase))
+            assert np.max(np.abs(np.linalg.eigvals(A))) < cert["required_radius"], (phase, delay)

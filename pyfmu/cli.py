@@ -388,8 +388,9 @@ def _robust_lines(cert) -> list[str]:
         return [f"# design model: {cert['vertices']} one-wingbeat maps of the FMU: the vertices of "
                 f"{', '.join(fam['dominant']) or 'no parameter'} (the parameters that move the map most, measured) "
                 f"at the delays {delays} ms; {cert['remainder_plants']} further plants (the other parameters' ends, "
-                "drawn plants) " + ("checked, each in its interpolant's ellipsoid" if cert["remainder_as"] == "points"
-                                    else "as the norm-bounded remainder"),
+                "drawn plants, the nominal plant at other sampling phases) "
+                + ("checked, each in a Lyapunov ellipsoid of its own or added to the block's maps"
+                   if cert["remainder_as"] == "points" else "as the norm-bounded remainder"),
                 "# ranking (spectral norm of the scaled map's change over each range): " + ", ".join(
                     f"{r['name']} {r['effect']:.3g}" for r in fam["ranking"]),
                 *_robust_maps_claims(cert, blocks),
@@ -465,7 +466,7 @@ def cmd_design(args) -> int:
     elif given and not on_maps:
         raise ValueError(f"{', '.join(given)}: options of the robust design on the maps (design robust --model sampled) "
                          "or of lqr --delay-range")
-    lqr_only = [n for n in given if n in ("--peak", "--peak-weight", "--angle-limit", "--warm-start", "--phases")]
+    lqr_only = [n for n in given if n in ("--peak", "--peak-weight", "--angle-limit", "--warm-start")]
     if on_maps and lqr_only:
         raise ValueError(f"{', '.join(lqr_only)}: options of lqr --delay-range, not of the robust design on the maps")
     if on_maps:
@@ -476,7 +477,7 @@ def cmd_design(args) -> int:
         fam = map_family(args.species, dominant=1 if args.dominant is None else args.dominant,
                          delay_range=args.delay_range, nominal_delay=args.delay,
                          remainder_samples=8 if args.remainder_samples is None else args.remainder_samples,
-                         seed=args.seed or 0)
+                         seed=args.seed or 0, **({} if args.phases is None else {"phases": tuple(args.phases)}))
         print(f"robust on the maps: {len(fam.vertices)} vertex maps and {len(fam.remainder)} remainder plants of "
               f"{args.species} (minutes; --model averaged for the box of derivatives)", file=sys.stderr, flush=True)
         ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
@@ -982,8 +983,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
     d.add_argument("--phases", type=float, nargs="*", default=None, metavar="FRACTION",
                    help="lqr --delay-range: the nominal plant's maps at these other sampling phases (fractions of the "
-                        "wingbeat) join the design maps, at delays 1.75 ms apart (default 0.25 0.5 0.75; no values: "
-                        "phase 0 only)")
+                        "wingbeat) join the design maps, at delays 1.75 ms apart; robust (sampled): the nominal plant "
+                        "at these phases at every delay node, and the drawn plants at their drawn phases, join the "
+                        "remainder plants (default 0.25 0.5 0.75; no values: phase 0 only)")
     d.add_argument("--warm-start", default=None, metavar="FILE",
                    help="lqr --delay-range: start the descent from this controller file's gain (same internal "
                         "states: an earlier lqr --delay-range design of the same range and integrators)")

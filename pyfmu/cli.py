@@ -434,7 +434,7 @@ def cmd_design(args) -> int:
     if ts is None and args.method != "lqr":
         raise ValueError(f"{args.method}: the delivered design is discrete; drop --continuous")
     # every design on the one-wingbeat maps by default, robust on the family of maps over the declared
-    # box (about ten minutes for Drosophila; docs/design.md, "Robust design over the declared uncertainty")
+    # box (about six minutes for Drosophila; docs/design.md, "Robust design over the declared uncertainty")
     model = args.model or ("averaged" if ts is None else "sampled")
     decay_rate = args.decay_rate
     if decay_rate is None and not (args.method == "robust" and model == "sampled"):

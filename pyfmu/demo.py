@@ -295,7 +295,7 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
              "the peak-bounded disturbance with its guaranteed attitude and velocity bound. All but the robust "
              "design are made on the hover sampled once per wingbeat (below); the robust one here on the averaged "
              "model (`design robust --model averaged`), flown against the orbit at its trim (which drifts): "
-             "`hoverfmu design robust`, on the family of one-wingbeat maps over the declared box, takes about ten "
+             "`hoverfmu design robust`, on the family of one-wingbeat maps over the declared box, takes several "
              "minutes (docs/design.md). The "
              "LMI designs (pole placement, robust, peak) hold their virtual commands within the control ranges "
              "they were designed for.", "",

@@ -85,7 +85,7 @@ def _makers():
         "hinf": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "hinfsyn": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "lmi": (lambda: lmi_pole_placement(S, T, delay=DELAY, decay_rate=20.0), False),
-        # robust: `hoverfmu design robust --model averaged` (the maps' default takes ten minutes)
+        # robust: `hoverfmu design robust --model averaged` (the maps' default takes minutes)
         "robust": (lambda: robust_pole_placement(A, T, delay=DELAY), True),
         "peak": (lambda: peak_bound(S, T, delay=DELAY, disturbance_bound=bound()), False),
         # the variants the text compares with

@@ -66,8 +66,10 @@ def _plain_processes(ctx, plan, scenarios, n: int, repeat: int) -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("controller", nargs="?")
-    p.add_argument("--samples", type=int, default=8)
-    p.add_argument("--wingbeats", type=int, default=40)
+    # the campaign's own run length: since the FMU got faster a 40-wingbeat run takes about 20 ms, and
+    # the per-task costs the benchmark is meant to expose weigh more than in the runs users make
+    p.add_argument("--samples", type=int, default=16)
+    p.add_argument("--wingbeats", type=int, default=C.DEFAULT_WINGBEATS)
     p.add_argument("--repeat", type=int, default=2)
     args = p.parse_args()
     import logging

@@ -54,14 +54,14 @@ LMIs hold on the convex hull with X(a) = sum a_j X_j: each plant of the hull tha
 with time (the parameters and the delay are constants of a plant) decays at the rate in its own
 ellipsoid, where its commands stay within their ranges and the perturbations are inside.  Far
 less conservative than one X: for Drosophila's default vertices the longitudinal block, which has
-no common Lyapunov function at all within the input limits, holds 12.5/s (docs/design.md).  The
-remainder plants are checked in the ellipsoid of their interpolant's X(w).
+no common Lyapunov function at all within the input limits, held 12.5/s in the earlier
+bisection's measurement (docs/design.md).
 
 What is proved and what is measured.  Proved (checked on the numbers after the solve, on the
 full model with the entries that couple the blocks): V decays at the rate on the vertices'
 convex hull, each plant of it in its own ellipsoid (one Lyapunov function: the contraction
-|P^1/2 A P^-1/2| is convex in the closed-loop map A); each remainder plant decays at the rate
-in its interpolant's ellipsoid, at that plant alone.  Measured, not proved: that the plants
+|P^1/2 A P^-1/2| is convex in the closed-loop map A); each remainder plant not among a block's
+constraint points decays at the rate in a Lyapunov ellipsoid of its own, at that plant alone.  Measured, not proved: that the plants
 of the declared box lie in that hull: the vertices span only the dominant parameters and the
 delay nodes, the other parameters reach it through the remainder plants only; the maps are
 linearizations of the FMU at each plant's own trim.  What happens beyond the linearization (large
@@ -607,11 +607,12 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
     point_labels = [*labels, *(remainder_names[k] for k in union)]
     if lyapunov == "common":
         lyapunov_fields = {"lyapunov_matrix": P_si[0].tolist()}
-        proved = ("the decay rate with the common Lyapunov function V at every map of the family, on the full "
-                  "model (the contraction |P^1/2 (F - G K) P^-1/2| < rho checked on the numbers at the vertices and "
-                  "the remainder plants), hence on their convex hull (the contraction is convex in the map); per "
-                  "block by the LMIs at the constraint points" + (", enlarged by the remainder ball (Petersen's "
-                                                                  "lemma)" if remainder_as == "ball" else ""))
+        proved = ("the decay rate with the common Lyapunov function V at every constraint point, on the full "
+                  "model (the contraction |P^1/2 (F - G K) P^-1/2| < rho checked on the numbers), hence on their "
+                  "convex hull (the contraction is convex in the map); per block by the LMIs at the constraint points"
+                  + (", enlarged by the remainder ball (Petersen's lemma)" if remainder_as == "ball" else
+                     "; every other remainder plant decays at the rate in a Lyapunov ellipsoid of its own (an LMI "
+                     "with the gain fixed), at that plant alone"))
     else:
         lyapunov_fields = {"lyapunov_matrices": [P.tolist() for P in P_si], "lyapunov_points": point_labels}
         proved = ("the decay rate on the convex hull of each block's constraint points (the vertices and the "

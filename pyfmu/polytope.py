@@ -21,9 +21,9 @@ its 2^n vertices (Drosophila: fourteen values and the terms, times the delay), s
    ``design.campaign.draw_samples``: every value, the delay, the unsteady terms on), and the
    one-at-a-time ends of the other parameters from the ranking; each with the convex weights of
    the vertices that interpolate it (multilinear in the dominant parameters, linear between the
-   two delay nodes around its delay).  The robust design bounds how far these plants are from
-   their interpolants (a norm-bounded remainder): measured on these plants, not proved for the
-   box.
+   two delay nodes around its delay).  Their distance to the interpolants is measured; the
+   robust design certifies each of them (a Lyapunov ellipsoid of its own under the gain, or as a
+   further constraint point, ``design.robust_maps``): on these plants, not proved for the box.
 4. *phases* (``phases``, by default DEFAULT_PHASES): the campaign samples the state anywhere in
    the wingbeat (``design.campaign.SAMPLING_PHASE``), so the family also carries the maps at
    other sampling phases (``pyfmu.sampled.sampled_linear_model``, phase=: the map from the

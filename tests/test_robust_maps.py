@@ -340,6 +340,11 @@ def test_the_remainder_plants_each_have_an_ellipsoid_at_the_rate(controller, fam
     assert cert["remainder_plants"] == len(family.remainder) >= 1
     assert cert["remainder_max_contraction"] < cert["required_radius"]
     assert cert["decay_rates_refused"] == [] and cert["decay_rate_searched"] is False
+    # independently: a Lyapunov ellipsoid at rho exists only below the spectral radius rho, so the
+    # closed loop of the delivered file on each remainder map, assembled here in SI, is below it
+    for r in family.remainder:
+        A, _ = closed_loop(controller, r.plant)
+        assert np.max(np.abs(np.linalg.eigvals(A))) < cert["required_radius"], r.label
 
 
 def test_the_design_holds_the_nominal_plant_at_other_sampling_phases(controller, family):

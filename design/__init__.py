@@ -5,6 +5,8 @@
     from design.hinf import hinf             # H-infinity state feedback by LMI
     from design.lmi import lmi_pole_placement
     from design.hinfsyn import hinfsyn       # H-infinity output feedback from a sensor set
+    from design.robust_maps import on_declared_uncertainty    # robust over the declared family of maps
+    from design.lqr_delays import over_declared_uncertainty   # one LQR gain over the declared delays
     from design.compare import continuous_vs_discrete_lqr
     from design.verify import simulate_closed_loop, SCENARIOS
     from design.controller import StateFeedback, OutputFeedback, load_controller   # JSON in and out

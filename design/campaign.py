@@ -32,6 +32,8 @@ import numpy as np
 
 from pyfmu.species import Species, Uncertainty, load_species
 
+from .recovery import DEFAULT_WINGBEATS    # the campaign's run length is verify's
+
 # -- what is drawn ---------------------------------------------------------------------------
 
 # species values that are FMU parameters of the plant (body_angle and the principal inertias
@@ -63,7 +65,6 @@ SENSOR_NOISE = {"x": 1e-4, "y": 1e-4, "z": 1e-4, "u": 0.005, "v": 0.005, "w": 0.
                 "p": 0.5, "q": 0.5, "r": 0.5}
 SENSOR_NOISE_REASON = ("Assumed, not sourced (the project has no sensor model): 0.1 mm, 5 mm/s, 0.5 deg and "
                        "0.5 rad/s, independent Gaussian per sample read.")
-DEFAULT_WINGBEATS = 60
 
 
 def campaign_uncertainty(species: str | Path | Species = "drosophila") -> list[dict]:
@@ -661,7 +662,7 @@ def write_outputs(result: CampaignResult, out_dir: str | Path) -> dict[str, Path
 
 
 def demo_section(controller_paths, out_dir: str | Path, *, samples: int = 8, seed: int = 0,
-                 wingbeats: int = 40, workers: int | None = None, scenarios=None, progress: bool = False,
+                 wingbeats: int = DEFAULT_WINGBEATS, workers: int | None = None, scenarios=None, progress: bool = False,
                  client=None) -> str:
     """For ``hoverfmu demo``: a small campaign of each controller file on the same plants, its
     outputs written under out_dir, and the Markdown of its summary with the plots (paths

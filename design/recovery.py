@@ -26,6 +26,9 @@ TUMBLE_ANGLE = math.radians(90.0)   # rad: tilt of the body z axis from its refe
 # counts as a tumble: room for the wingbeats before the first command arrives (the LQR's roll
 # 100 deg grows by 0.04 deg in its first wingbeat and then recovers)
 TUMBLE_MARGIN = math.radians(5.0)
+# controller periods a run is judged over, by default: verify, the campaign and the demo alike
+# (one sample with the nominal values in the campaign is then verify's run)
+DEFAULT_WINGBEATS = 120
 
 ANGLES = ("phi", "theta", "psi")
 VELOCITIES = ("u", "v", "w")
@@ -126,7 +129,10 @@ def assess(time, states, *, angle_band: float = ANGLE_BAND, velocity_band: float
         reason = ""
     elif tumbled:
         k = int(np.argmax(tumbling))
-        axis = "roll" if abs(y["phi"][k]) >= abs(y["theta"][k]) else "pitch"
+        # the axis that carried the tilt, read a sample before it passed: past 90 deg of pitch the
+        # ZYX angles flip (roll and yaw jump by 180 deg, pitch turns back), which would name roll
+        j = k - 1 if k > 0 else k
+        axis = "roll" if abs(y["phi"][j]) >= abs(y["theta"][j]) else "pitch"
         reason = (f"tumbled: {axis} passed {math.degrees(tumble_angle):.0f} deg at {_ms(tumble_time)} "
                   f"(tilt {math.degrees(finite_tilt[k]):.0f} deg)")
     else:

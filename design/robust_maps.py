@@ -271,11 +271,12 @@ def _solve_block(blk, points, n, m, delta, rho, input_limits, contain, solver=No
     return pb, pb.solve(solver=solver)
 
 
-def _why_not(pb, rho, what, npoints, delta, input_limits, solver, label) -> str:
-    """The message of a DesignError for the block whose LMIs do not hold: which of them fails."""
+def _why_not(pb, rho, what, npoints, delta, input_limits, solver, label, maps=None) -> str:
+    """The message of a DesignError for the block whose LMIs do not hold: which of them fails
+    (maps: the vertex maps' labels, named when the decay itself fails)."""
     if pb.solve(("pole",), solver) is None:
         return (f"robust: the decay rate (|z| < {rho:.4f}) cannot be held with {what} over the {npoints} maps "
-                f"and the remainder {delta:.3g} of block {label}")
+                f"and the remainder {delta:.3g} of block {label}" + (f" (the maps: {'; '.join(maps)})" if maps else ""))
     if input_limits and pb.solve(("pole", "limits"), solver) is None:
         return f"robust: the decay rate (|z| < {rho:.4f}) over the maps cannot be held within the input limits (block {label})"
     return f"robust: the perturbations cannot be held without saturation over the maps (block {label})"
@@ -504,7 +505,7 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
             if not searched or rate / 2 < LEAST_DECAY_RATE:
                 if vertex_only is not None:
                     raise DesignError(_why_not(vertex_only, math.exp(-rate * T), what, len(V), lmi_deltas[b],
-                                               input_limits, solver, label(blocks[b])))
+                                               input_limits, solver, label(blocks[b]), labels))
                 raise DesignError(f"robust: at {rate:.3g}/s block {label(blocks[b])} has {why}"
                                   + ("" if searched else " (the given decay rate)"))
             rate /= 2
@@ -667,3 +668,31 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
                          H_internal=np.zeros((L * m, n)), sample_time=T, delay=nominal.delay,
                          trim_inputs=dict(nominal.trim_inputs), trim_states=dict(nominal.trim_states),
                          certificate=certificate, virtual_limits=v_scale.copy() if input_limits else None)
+
+
+MAPS_DOMINANT = 1              # the declared parameters whose ends are vertices (the most moving)
+MAPS_REMAINDER_SAMPLES = 8     # plants drawn from the declared distributions, as remainder plants
+
+
+def on_declared_uncertainty(species="drosophila", *, delay_range=None, nominal_delay=None,
+                            dominant: int = MAPS_DOMINANT, remainder_samples: int = MAPS_REMAINDER_SAMPLES,
+                            seed: int = 0, phases=None, decay_rate: float | None = None, input_limits: bool = True,
+                            remainder_as: str = "points", lyapunov: str = "vertex", progress=None) -> StateFeedback:
+    """``robust_polytope`` on the family of one-wingbeat maps of the FMU over the species' declared
+    uncertainty (``pyfmu.polytope.map_family``: the vertices of the ``dominant`` parameters at the
+    delay nodes over delay_range [s], default the species' sensing_delay range; the one-at-a-time
+    ends of the other parameters, ``remainder_samples`` plants drawn with ``seed`` and the maps at
+    the other sampling ``phases``, default ``pyfmu.polytope.DEFAULT_PHASES``, as remainder plants).
+    What ``hoverfmu design robust`` makes by default and the demo flies; minutes for Drosophila.
+    progress: callable(str) for each solve's outcome."""
+    from pyfmu.polytope import map_family
+    fam = map_family(species, dominant=dominant, delay_range=delay_range, nominal_delay=nominal_delay,
+                     remainder_samples=remainder_samples, seed=seed,
+                     **({} if phases is None else {"phases": tuple(phases)}))
+    if progress:
+        progress(f"{len(fam.vertices)} vertex maps and {len(fam.remainder)} remainder plants")
+    return robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
+                           remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
+                           input_limits=input_limits, labels=[v.label for v in fam.vertices],
+                           family_info=fam.summary(), remainder_as=remainder_as, lyapunov=lyapunov,
+                           remainder_labels=[r.label for r in fam.remainder], progress=progress)

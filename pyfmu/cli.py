@@ -17,6 +17,8 @@ import tempfile
 import numpy as np
 from pathlib import Path
 
+from design.recovery import DEFAULT_WINGBEATS as RUN_WINGBEATS
+
 from . import __version__, analysis, plots
 from . import build as _build
 from .progress import stage as _stage
@@ -470,22 +472,18 @@ def cmd_design(args) -> int:
     if on_maps and lqr_only:
         raise ValueError(f"{', '.join(lqr_only)}: options of lqr --delay-range, not of the robust design on the maps")
     if on_maps:
-        from design.robust_maps import robust_polytope
-        from pyfmu.polytope import map_family
+        from design.robust_maps import MAPS_DOMINANT, MAPS_REMAINDER_SAMPLES, on_declared_uncertainty
         if args.sample_time and abs(args.sample_time - 1.0 / f) > 1e-9 / f:
             raise ValueError("robust: the maps of the family are one wingbeat long; drop --sample-time")
-        fam = map_family(args.species, dominant=1 if args.dominant is None else args.dominant,
-                         delay_range=args.delay_range, nominal_delay=args.delay,
-                         remainder_samples=8 if args.remainder_samples is None else args.remainder_samples,
-                         seed=args.seed or 0, **({} if args.phases is None else {"phases": tuple(args.phases)}))
-        print(f"robust on the maps: {len(fam.vertices)} vertex maps and {len(fam.remainder)} remainder plants of "
-              f"{args.species} (minutes; --model averaged for the box of derivatives)", file=sys.stderr, flush=True)
-        ctrl = robust_polytope([v.plant for v in fam.vertices], nominal=fam.nominal.plant,
-                               remainder=[(r.plant, r.weights) for r in fam.remainder], decay_rate=decay_rate,
-                               input_limits=not args.no_input_limits, labels=[v.label for v in fam.vertices],
-                               family_info=fam.summary(), remainder_as=args.remainder or "points",
-                               lyapunov=args.lyapunov or "vertex", remainder_labels=[r.label for r in fam.remainder],
-                               progress=lambda message: print("  " + message, file=sys.stderr, flush=True))
+        print(f"robust on the maps of {args.species}'s declared uncertainty (minutes; --model averaged for the box "
+              "of derivatives)", file=sys.stderr, flush=True)
+        ctrl = on_declared_uncertainty(
+            args.species, delay_range=args.delay_range, nominal_delay=args.delay,
+            dominant=MAPS_DOMINANT if args.dominant is None else args.dominant,
+            remainder_samples=MAPS_REMAINDER_SAMPLES if args.remainder_samples is None else args.remainder_samples,
+            seed=args.seed or 0, phases=args.phases, decay_rate=decay_rate, input_limits=not args.no_input_limits,
+            remainder_as=args.remainder or "points", lyapunov=args.lyapunov or "vertex",
+            progress=lambda message: print("  " + message, file=sys.stderr, flush=True))
     elif model == "sampled":
         plant = DiscretePlant.from_dict(analysis.sampled_report(args.species, ts, args.delay),
                                         origin=f"sampled model of {args.species}")
@@ -1041,8 +1039,8 @@ def make_parser() -> argparse.ArgumentParser:
                    "roll_torque_step, pitch_torque_step, yaw_torque_sine, side_force_step (fractions of the weight); "
                    "bound_all_steps, bound_lift_step, bound_pitch_torque_step, bound_sines (at the disturbance bound); "
                    "unsteady_hover, unsteady_pitch40, unsteady_roll30 (the FMU's unsteady terms on); or all")
-    v.add_argument("--wingbeats", type=int, default=120, metavar="N",          # >= 1: checked in cmd_verify
-                   help="controller periods to fly per scenario, a whole number >= 1 (default 120)")
+    v.add_argument("--wingbeats", type=int, default=RUN_WINGBEATS, metavar="N",   # >= 1: checked in cmd_verify
+                   help=f"controller periods to fly per scenario, a whole number >= 1 (default {RUN_WINGBEATS})")
     v.add_argument("--master", choices=MASTER_CHOICES, default="fmpy",
                    help="who flies the closed loop: fmpy (the project's own FMPy loop, default), ssp (ClosedLoop.ssp "
                         "in fmpy.ssp), container (ClosedLoop.fmu in FMPy), libcosim (ClosedLoop.ssp in libcosim); "
@@ -1064,7 +1062,8 @@ def make_parser() -> argparse.ArgumentParser:
     c.add_argument("--scenarios", nargs="+", metavar="NAME", help="scenarios of verify, space or comma separated (default all)")
     c.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
     c.add_argument("--workers", type=int, default=None, help="local cluster: worker processes (default one per core)")
-    c.add_argument("--wingbeats", type=int, default=60, help="length of each run (default 60)")
+    c.add_argument("--wingbeats", type=int, default=RUN_WINGBEATS,
+                   help=f"length of each run in controller periods (default {RUN_WINGBEATS}, as verify)")
     c.add_argument("--sampling-phase", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
                    help="draw the sampling phase in [LOW, HIGH) of the period (default the whole period)")
     c.add_argument("--delay-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,

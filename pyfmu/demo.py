@@ -65,6 +65,10 @@ def _certificate(c: dict) -> str:
         parts.append(f"γ {c['gamma']:.3g}")
     if c.get("peak_command_over_ellipsoid") is not None and "guaranteed_bound" not in c:
         parts.append(f"peak command on the ellipsoid {c['peak_command_over_ellipsoid']:.3f}")
+    if "remainder_plants" in c:        # robust on the maps (design.robust_maps)
+        parts.append(f"decay {c['decay_rate']:g}/s proved at {c['constraint_points']} constraint points and "
+                     f"{c['remainder_plants']} remainder plants of the declared uncertainty (worst contraction "
+                     f"{c['remainder_max_contraction']:.4f} < ρ {c['required_radius']:.4f})")
     if "sample" in c:
         parts.append(f"±{c['uncertainty']:.0%} box: worst sampled radius {c['sample']['max_spectral_radius']:.4f}")
     if "guaranteed_bound_display" in c:
@@ -109,11 +113,11 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
     from design.lmi import lmi_pole_placement
     from design.lqr import POSITION, lqr
     from design.peak import peak_bound
-    from design.plant import DiscretePlant, Plant
-    from design.robust import robust_pole_placement
+    from design.plant import DiscretePlant
+    from design.recovery import DEFAULT_WINGBEATS
+    from design.robust_maps import on_declared_uncertainty
     from design.verify import (BOUND_SCENARIOS, DISTURBANCE_SCENARIOS, SCENARIOS, UNSTEADY_SCENARIOS, UNSTEADY_TERMS,
-                               bound_signals, controller_reference, disturbance_signals, simulate_closed_loop,
-                               with_orbit_reference)
+                               bound_signals, controller_reference, disturbance_signals, simulate_closed_loop)
 
     import sys
     out = Path(out_dir)
@@ -148,22 +152,21 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
     with stage("      unsteady terms", stream=stream):
         unst = analysis.unsteady_report(species)
     bound = unst["bound"]
-    plant = Plant.from_dict(analysis.linearize_report(species), origin=f"linear model of {species}")
     period = 1.0 / a.trim.inputs["frequency"]
     delay = 5e-3
     smp = analysis.sampled_report(species, period, delay)
     sampled = DiscretePlant.from_dict(smp, origin=f"sampled model of {species}")
     from design.lqr import DesignError
-    # on the one-wingbeat map at the trim on the flapping orbit; robust on the averaged model,
-    # flown against the orbit at its trim
+    # on the one-wingbeat map at the trim on the flapping orbit; robust on the family of maps over
+    # the species' declared uncertainty (minutes)
     makers = {
         "lqr": lambda: lqr(sampled, period, delay=delay),
         "lqr_integral": lambda: lqr(sampled, period, delay=delay, integral=POSITION),
         "hinf": lambda: hinf(sampled, period, delay=delay, disturbance_bound=bound),
         "hinfsyn": lambda: hinfsyn(sampled, period, delay=delay, disturbance_bound=bound),
         "lmi": lambda: lmi_pole_placement(sampled, period, delay=delay, decay_rate=20.0),
-        "robust": lambda: with_orbit_reference(robust_pole_placement(plant, period, delay=delay), a.fmu,
-                                               a.species.wing_length),
+        "robust": lambda: on_declared_uncertainty(species, nominal_delay=delay,
+                                                  progress=lambda message: say("        " + message)),
         "peak": lambda: peak_bound(sampled, period, delay=delay, disturbance_bound=bound),
     }
     designs, infeasible = {}, {}
@@ -182,7 +185,7 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
 
     say(f"[6/{steps}] closed loops on the flapping FMU: perturbations, the unsteady terms on, disturbances")
     t6 = time.perf_counter()
-    wingbeats = 120
+    wingbeats = DEFAULT_WINGBEATS
     results, unsteady_runs, bound_runs, disturbed = {}, {}, {}, {}
     for name, (ctrl, _) in designs.items():
         t_design = time.perf_counter()
@@ -209,8 +212,7 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
     say("      a small Monte Carlo campaign of each design on the declared uncertainty (design.campaign)")
     from design.campaign import demo_section
     campaign_text = demo_section([out / f"{name}.json" for name in designs], out / "campaign", samples=3,
-                                 wingbeats=40, scenarios=["pitch40", "roll30", "yaw30", "unsteady_hover",
-                                                          "bound_all_steps"])
+                                 scenarios=["pitch40", "roll30", "yaw30", "unsteady_hover", "bound_all_steps"])
 
     say(f"[7/{steps}] writing the report")
     g, R = a.species.gravity, a.species.wing_length
@@ -263,7 +265,7 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
              f"{math.degrees(smp['trim']['inputs']['stroke_amplitude_left']):.3f}° instead of "
              f"{math.degrees(smp['averaged_trim_inputs']['stroke_amplitude_left']):.3f}°. The one-wingbeat map "
              f"linearized there ({smp['fmu_runs']} FMU runs, the 5 ms delay and the command filter in it) is "
-             "the design model of every design but the robust one: it has the coupling of the stroke amplitude into the "
+             "the design model of every design (of the robust one at each plant of its family): it has the coupling of the stroke amplitude into the "
              "pitch sampled at phase 0, which the averaged model has not (docs/design.md).", "",
              "## Flapping counter-torques and forces (tethered FMU)", "",
              _table(["axis", "FMU dM/dω [N m s]", "analytic (full)", "ratio"],
@@ -290,13 +292,14 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
              "integral action on position, H-infinity state feedback by LMI and H-infinity output feedback "
              "(hinfsyn's SB10AD, rates, attitude, velocity and position sensed with noise) against the "
              "disturbance bound measured above, LMI pole placement (every mode faster than 20/s, no saturation "
-             "on an invariant ellipsoid holding 20° perturbations), robust stabilization over a ±20% polytope "
-             "of the stability and control derivatives (one Lyapunov function), and the invariant ellipsoid of "
-             "the peak-bounded disturbance with its guaranteed attitude and velocity bound. All but the robust "
-             "design are made on the hover sampled once per wingbeat (below); the robust one here on the averaged "
-             "model (`design robust --model averaged`), flown against the orbit at its trim (which drifts): "
-             "`hoverfmu design robust`, on the family of one-wingbeat maps over the declared box, takes several "
-             "minutes (docs/design.md). The "
+             "on an invariant ellipsoid holding 20° perturbations), robust stabilization over the family of "
+             "one-wingbeat maps of the FMU over the species' declared uncertainty (the vertices of the parameter "
+             "that moves the map most at delays over the declared sensing delay, the other parameters' ends, drawn "
+             "plants and other sampling phases; a Lyapunov function per vertex and one of its own at every other "
+             "plant; the decay rate halved until it holds), and the invariant ellipsoid of "
+             "the peak-bounded disturbance with its guaranteed attitude and velocity bound. Every design is made "
+             "on the hover sampled once per wingbeat (below); the robust one on the maps of many plants, which "
+             "takes minutes (docs/design.md; `design robust --model averaged` is the older box of derivatives). The "
              "LMI designs (pole placement, robust, peak) hold their virtual commands within the control ranges "
              "they were designed for.", "",
              _table(["design", "certificate", "synthesis [s]", "verification speed [simulated s per wall-clock s]",

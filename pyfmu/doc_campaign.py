@@ -16,10 +16,10 @@ from pathlib import Path
 
 from . import doc_design
 
-DESIGNS = ("lqr", "lqr_attitude", "peak", "lmi", "robust", "fly")
-SAMPLES = 2              # plants per campaign: small, so that the tests rerun it
+DESIGNS = ("lqr", "lqr_attitude", "lqr_delays", "peak", "lmi", "robust", "fly")
+SAMPLES = 10             # plants per campaign: the tests rerun it (about 2400 runs, two workers)
 SEED = 1
-WINGBEATS = 60
+WINGBEATS = doc_design.WINGBEATS     # verify's run length, the campaign's default
 HELD = {"delay_range": (0.005, 0.00501), "sampling_phase": (0.0, 0.001)}   # the designs' delay, phase 0
 DELAYS_MS = (5, 6, 7, 8, 9, 10, 11, 12)
 SWEEP_PERTURBATION = {"theta": math.radians(10)}
@@ -75,19 +75,17 @@ def overall_table(held: bool) -> str:
     return "\n".join(lines)
 
 
-SHOWN_SCENARIOS = ("pitch40", "roll100", "roll30", "yaw30", "forward", "sideways", "unsteady_hover")
-
-
 def scenario_table(held: bool) -> str:
+    """Per scenario (rows) and design (columns): recovered / plants, and the runs that tumbled."""
     res = campaign(held)
-    lines = ["| design | " + " | ".join(SHOWN_SCENARIOS) + " |", "|---" * (len(SHOWN_SCENARIOS) + 1) + "|"]
-    for design, d in res.summary["designs"].items():
-        cells = []
-        for s in SHOWN_SCENARIOS:
-            r = d["scenarios"][s]
-            at = r["attitude_settle_time_s"]
-            cells.append(f"{r['recovered']}/{r['runs']} (tumbled {r['tumbled']}; attitude {_ms(at['p50'])})")
-        lines.append(f"| {design} | " + " | ".join(cells) + " |")
+    designs = list(res.summary["designs"])
+    from design.campaign import all_scenarios
+    ran = next(iter(res.summary["designs"].values()))["scenarios"]
+    scenarios = [sc.name for sc in all_scenarios() if sc.name in ran]      # verify's order
+    lines = ["| scenario | " + " | ".join(designs) + " |", "|---" * (len(designs) + 1) + "|"]
+    for s in scenarios:
+        cells = [res.summary["designs"][d]["scenarios"][s] for d in designs]
+        lines.append(f"| {s} | " + " | ".join(f"{r['recovered']}/{r['runs']} ({r['tumbled']})" for r in cells) + " |")
     return "\n".join(lines)
 
 
@@ -113,7 +111,7 @@ def results_block() -> str:
              f"{SAMPLES} plants (seed {SEED}), {drawn['scenarios']} scenarios, {WINGBEATS} wingbeats per run, every "
              f"design on the same plants ({drawn['per_design']} runs per design):", "",
              f"**Everything declared drawn** ({drawn['runs']} runs):", "", overall_table(False), "",
-             "Per scenario (recovered / plants; tumbled runs; attitude recovery p50 [ms]):", "", scenario_table(False), "",
+             "Per scenario: recovered / plants (tumbled runs):", "", scenario_table(False), "",
              f"**Delay held at the designs' 5 ms and the sampling phase at 0** (species values, unsteady strengths and "
              f"noise drawn; {held['runs']} runs):", "", overall_table(True), "", scenario_table(True), "",
              "On these plants: "
@@ -126,9 +124,22 @@ def results_block() -> str:
     return "\n".join(lines)
 
 
+def robust_block() -> str:
+    """The robust design on the maps beside the others in the campaign with everything drawn: its
+    tumbles (by scenario) and recoveries."""
+    t = campaign(False).table
+    mine = t[t["design"] == "robust"]
+    tumbled = mine[mine["tumbled"]]["scenario"].value_counts()
+    where = ", ".join(f"{s} {n}" for s, n in sorted(tumbled.items())) or "none"
+    others = ", ".join(f"{d} {int(g['tumbled'].sum())}" for d, g in t.groupby("design") if d != "robust")
+    return (f"With everything drawn ({len(mine)} runs per design, above) the robust design on the maps tumbles in "
+            f"{int(mine['tumbled'].sum())} runs (by scenario: {where}; the others: {others}) and recovers "
+            f"{int(mine['recovered'].sum())}.")
+
+
 @lru_cache(maxsize=None)
 def delay_run(name: str, delay_ms: int):
-    """pitch 10 deg on the nominal plant with the plant's delay set (60 wingbeats)."""
+    """pitch 10 deg on the nominal plant with the plant's delay set (WINGBEATS)."""
     from design.verify import controller_reference, simulate_closed_loop
     ctrl = controller(name)
     fmu, _ = doc_design.fly()
@@ -202,7 +213,15 @@ def values() -> dict[str, float]:
            "delay_ms": doc_design.DELAY * 1e3}
     for name in ("wake_capture_gain", "wake_capture_time", "pitch_axis"):
         out[f"{name}_low"], out[f"{name}_high"] = unc[name].low, unc[name].high
+    # everything drawn: each design's share of runs recovered, over all scenarios and over the
+    # perturbations (the unsteady ones too), and its tumbles
+    t = campaign(False).table
+    for d, runs in t.groupby("design"):
+        moved = runs[runs["group"].isin(("perturbation", "unsteady"))]
+        out.update({f"drawn_{d}_percent": 100 * runs["recovered"].mean(), f"drawn_{d}_tumbled": int(runs["tumbled"].sum()),
+                    f"drawn_{d}_perturbations_percent": 100 * moved["recovered"].mean()})
     return out
 
 
-BLOCKS = {"campaign_results": results_block, "campaign_delay": delay_block, "campaign_fly": fly_block}
+BLOCKS = {"campaign_results": results_block, "campaign_delay": delay_block, "campaign_fly": fly_block,
+          "campaign_robust": robust_block}

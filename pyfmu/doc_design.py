@@ -1,6 +1,6 @@
 """The numbers of docs/design.md, from the code: the default designs (Drosophila, one sample per
 wingbeat, 5 ms delay, on the one-wingbeat map as ``hoverfmu design`` makes them; the robust one
-on the averaged model), their certificates and their closed loops on the flapping FMU
+on the family of maps over the declared uncertainty, minutes), their certificates and their closed loops on the flapping FMU
 (``design.verify``), each computed once per process (``lru_cache``).
 
 The generated blocks of docs/design.md are the functions of ``BLOCKS``; the values it marks with
@@ -16,7 +16,7 @@ import numpy as np
 
 SPECIES = "drosophila"
 DELAY = 5e-3                 # s: the designs' sensing-plus-actuation delay (the CLI's default)
-WINGBEATS = 120              # per closed-loop run, as the demo report
+from design.recovery import DEFAULT_WINGBEATS as WINGBEATS   # per closed-loop run, as verify and the demo
 PERTURBATIONS = ("pitch40", "roll100", "roll30", "yaw30", "forward", "sideways")
 LABELS = {"pitch40": "pitch 40°", "roll100": "roll 100°", "roll30": "roll 30°", "yaw30": "yaw 30°",
           "forward": "forward 0.2 m/s", "sideways": "sideways 0.2 m/s"}
@@ -72,8 +72,10 @@ def _makers():
     from design.hinfsyn import hinfsyn
     from design.lmi import lmi_pole_placement
     from design.lqr import ATTITUDE, POSITION, lqr
+    from design.lqr_delays import over_declared_uncertainty
     from design.peak import peak_bound
     from design.robust import robust_pole_placement
+    from design.robust_maps import on_declared_uncertainty
     S, A, T = sampled_plant(), averaged_plant(), period()
     ten = bound(0.1)
     return {
@@ -82,11 +84,13 @@ def _makers():
         "lqr_integral": (lambda: lqr(S, T, delay=DELAY, integral=POSITION), False),
         # hoverfmu design lqr --integral attitude (docs/campaign.md)
         "lqr_attitude": (lambda: lqr(S, T, delay=DELAY, integral=ATTITUDE), False),
+        # hoverfmu design lqr --integral attitude --delay-range LOW HIGH over the declared range (minutes)
+        "lqr_delays": (lambda: over_declared_uncertainty(SPECIES, None, delay=DELAY, integral=ATTITUDE), False),
         "hinf": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "hinfsyn": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=bound()), False),
         "lmi": (lambda: lmi_pole_placement(S, T, delay=DELAY, decay_rate=20.0), False),
-        # robust: `hoverfmu design robust --model averaged` (the maps' default takes minutes)
-        "robust": (lambda: robust_pole_placement(A, T, delay=DELAY), True),
+        # robust: `hoverfmu design robust`, on the maps of the declared uncertainty (minutes)
+        "robust": (lambda: on_declared_uncertainty(SPECIES, nominal_delay=DELAY), False),
         "peak": (lambda: peak_bound(S, T, delay=DELAY, disturbance_bound=bound()), False),
         # the variants the text compares with
         "lqr_effort_0.1": (lambda: lqr(S, T, delay=DELAY, effort=0.1), False),
@@ -94,6 +98,10 @@ def _makers():
         "hinf_10pct": (lambda: hinf(S, T, delay=DELAY, disturbance_bound=ten), False),
         "hinfsyn_10pct": (lambda: hinfsyn(S, T, delay=DELAY, disturbance_bound=ten), False),
         "lmi_cone": (lambda: lmi_pole_placement(S, T, delay=DELAY, decay_rate=20.0, damping_ratio=0.5), False),
+        # `hoverfmu design robust --no-input-limits`: what the input limits cost
+        "robust_no_limits": (lambda: on_declared_uncertainty(SPECIES, nominal_delay=DELAY, input_limits=False), False),
+        # `hoverfmu design robust --model averaged`: the box of scaled derivatives
+        "robust_averaged": (lambda: robust_pole_placement(A, T, delay=DELAY), True),
         "lqr_averaged": (lambda: lqr(A, T, delay=DELAY), True),
         "lmi_averaged": (lambda: lmi_pole_placement(A, T, delay=DELAY, decay_rate=20.0), True),
         "peak_averaged": (lambda: peak_bound(A, T, delay=DELAY, disturbance_bound=bound()), True),
@@ -642,7 +650,7 @@ def blocks_block() -> str:
 
 
 def robust_block() -> str:
-    a = design("robust").certificate
+    a = design("robust_averaged").certificate
     sa = a.get("sample", {})
     lines = [f"Drosophila, 5 ms delay, σ = {a['decay_rate']:g}/s (ρ = {a['required_radius']:.4f}), no input limits "
              "(the default):", "",
@@ -656,9 +664,72 @@ def robust_block() -> str:
     lines += [f"| LMI margin (least over the blocks) | {a['margin']:.3g} |",
               f"| points added by the sample | {a['added_points']} |",
               "", "On the flapping FMU (flown against the orbit at the averaged trim, the virtual commands held "
-              f"within their ranges): {_times('robust')}. With `--input-limits` the certificate also bounds the "
+              f"within their ranges): {_times('robust_averaged')}. With `--input-limits` the certificate also bounds the "
               "peak command over the ellipsoids (`hoverfmu design robust --model averaged --input-limits --json` prints it)."]
     return "\n".join(lines)
+
+
+def lqr_delays_block() -> str:
+    """The LQR over the declared delay range (``hoverfmu design lqr --integral attitude --delay-range``)."""
+    c = design("lqr_delays").certificate
+    T = period()
+    maps, checks = len(c["spectral_radius_per_node"]), len(c["check_spectral_radius"])
+    return (f"Drosophila, with its defaults: one gain over {maps} maps, checked at {checks} more; spectral radius "
+            f"at most {c['value']:.4f} at the maps (asked: {c['required_radius_at_nodes']:.4f}, {c['decay_rate']:g}/s), "
+            f"{max(c['check_spectral_radius']):.4f} at the check maps (the slowest decay "
+            f"{c['slowest_decay_rate']:.2f}/s over both); internal delay {c['internal_delay_s'] * 1e3:.2f} ms; BFGS from the "
+            f"LQR with effort {c['start_effort']:g} (cost {c['start_cost']:.4g} to {c['cost']:.4g}). On the nominal plant "
+            f"(verify, {WINGBEATS} wingbeats, the file's {DELAY * 1e3:g} ms): {_times('lqr_delays')}; under the 10% "
+            f"torque steps: roll {_held('lqr_delays', 'roll_torque_step', 'phi')}, pitch "
+            f"{_held('lqr_delays', 'pitch_torque_step', 'theta')}.")
+
+
+def _refusals(c: dict) -> str:
+    """The rates a robust design on the maps refused, each with the block and why."""
+    return "; ".join(f"{r['decay_rate']:g}/s, block {r['block']}: {r['outcome']}" for r in c["decay_rates_refused"]) or "none"
+
+
+def robust_maps_block() -> str:
+    """The robust design on the maps of the declared uncertainty (``hoverfmu design robust``)."""
+    c = design("robust").certificate
+    fam = c["family"]
+    nodes = ", ".join(f"{d * 1e3:.2f}" for d in fam["delay_nodes_s"])
+    lines = [f"Drosophila, `hoverfmu design robust` (its defaults; the nominal delay {DELAY * 1e3:g} ms): "
+             f"{c['vertices']} vertex maps ({', '.join(fam['dominant'])} at both ends of its range at the delay "
+             f"nodes {nodes} ms) and {c['remainder_plants']} remainder plants, "
+             f"{fam['remainder_plants_at_other_phases']} of them at other sampling phases "
+             f"({', '.join(f'{p:g}' for p in fam['sampling_phases'][1:])} of the wingbeat and the drawn plants' "
+             "own):", "",
+             "| quantity | value |", "|---|---|",
+             f"| rates refused | {_refusals(c)} |",
+             f"| certified decay rate | {c['decay_rate']:g}/s (ρ = {c['required_radius']:.4f} per wingbeat) |",
+             f"| constraint points | {c['constraint_points']} ({c['vertices']} vertices and the remainder plants added) |"]
+    from pyfmu.simulate import BODY_STATES
+    for b in c["blocks"]:
+        added = "; ".join(b["added_remainder_plants"]) or "none"
+        body = [s for s in b["states"] if s in BODY_STATES]         # the block's lag and command states omitted
+        lines.append(f"| added to block ({', '.join(body)}) | {added} |")
+    lines += [f"| remainder plants, each in its own ellipsoid: worst contraction | "
+              f"{c['remainder_max_contraction']:.4f} (ρ = {c['required_radius']:.4f}) |",
+              f"| constraint points: worst contraction, spectral radius | {c['vertex_max_contraction']:.4f}, "
+              f"{c['vertex_max_spectral_radius']:.4f} (the vertices) |",
+              f"| peak command over the ellipsoids | {c['peak_command_over_ellipsoid']:.3f} of its range |",
+              ""]
+    free = design("robust_no_limits").certificate
+    lines += [f"Without the input limits (`--no-input-limits`): rates refused {_refusals(free)}; certified "
+              f"{free['decay_rate']:g}/s with {free['constraint_points']} constraint points.",
+              "", f"On the nominal plant (verify, {WINGBEATS} wingbeats): {_times('robust')}; under the 10% torque "
+              f"steps: roll {_held('robust', 'roll_torque_step', 'phi')}, pitch "
+              f"{_held('robust', 'pitch_torque_step', 'theta')}."]
+    return "\n".join(lines)
+
+
+def _held(name: str, scenario: str, angle: str) -> str:
+    """Verify's verdict under a persisting disturbance: held (lost only by a tumble), with the
+    angle's peak."""
+    r = run(name, scenario)
+    peak = f"{_deg(np.max(np.abs(r.states[angle]))):.0f}°"
+    return f"lost ({r.lost})" if r.lost else f"held (peak {peak})"
 
 
 def sampled_block() -> str:
@@ -781,7 +852,7 @@ def values() -> dict[str, float]:
     }
     out.update({"orbit_u_mm_s": orbit["u"] * 1e3, "orbit_theta_deg": math.degrees(orbit["theta"]),
                 "orbit_q": orbit["q"], "orbit_w_mm_s": orbit["w"] * 1e3, "wingbeats": WINGBEATS})
-    rc = design("robust").certificate
+    rc = design("robust_averaged").certificate
     out.update({"robust_sample_points": rc["sample"]["points"], "robust_added_points": rc["added_points"]})
     A = averaged_plant()
     aero = [A.states.index(s) for s in ("u", "v", "w", "p", "q", "r")]
@@ -803,6 +874,7 @@ BLOCKS = {"design_perturbations": perturbations_table, "design_lqr": lqr_block, 
           "design_unsteady_runs": unsteady_block, "design_integral": integral_block,
           "design_continuous_lqr": continuous_lqr_block, "design_hinfsyn": hinfsyn_block,
           "design_hinfsyn_fmu": hinfsyn_fmu_block, "design_blocks": blocks_block, "design_robust": robust_block,
+          "design_robust_maps": robust_maps_block, "design_lqr_delays": lqr_delays_block,
           "design_sampled": sampled_block, "design_peak": peak_block, "design_large": large_block}
 
 

@@ -116,7 +116,8 @@ def test_pitch_past_90_deg_through_the_euler_flip_is_a_tumble():
     psi = np.where(flipped, -math.pi, 0.0)
     r = assess(TIME, hover(theta=theta, phi=phi, psi=psi))
     assert r.tumbled and r.tumble_time == pytest.approx(0.031)
-    assert "pitch" in r.reason or "roll" in r.reason
+    # the reason names the axis that tipped over, not the roll the flip makes of it
+    assert r.reason.startswith("tumbled: pitch passed 90 deg at 31 ms")
     assert np.max(np.abs(theta)) <= math.pi / 2 + 1e-12      # theta alone never showed it
 
 

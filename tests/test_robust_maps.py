@@ -233,6 +233,19 @@ def test_the_remainder_ball_needs_one_common_lyapunov_function(family):
         robust_polytope([v.plant for v in family.vertices], nominal=family.nominal.plant, remainder_as="ball")
 
 
+def test_a_rate_no_gain_holds_is_refused_naming_the_block_and_the_maps(family):
+    """A decay of 500/s (V shrinking to a hundredth every wingbeat at every vertex map at once, the
+    commands within their ranges on ellipsoids that hold 20 deg: no gain does) is refused with a DesignError that names the block and every vertex map, so a
+    species whose family cannot be held says which maps (the demo puts the message in its report)."""
+    from design.lqr import DesignError
+    with pytest.raises(DesignError) as info:
+        robust_polytope([v.plant for v in family.vertices], nominal=family.nominal.plant, decay_rate=500.0,
+                        labels=[v.label for v in family.vertices])
+    text = str(info.value)
+    assert "cannot be held" in text and "block (" in text
+    assert all(v.label in text for v in family.vertices)
+
+
 def test_contraction_by_hand():
     """|X^-1/2 A X^1/2|: A = [[0, c], [0, 0]] in X = diag(1, s^2) shrinks V by c s per period,
     whatever X is for A = a I."""

@@ -77,9 +77,9 @@ def overall_table(held: bool) -> str:
 
 def scenario_table(held: bool) -> str:
     """Per scenario (rows) and design (columns): recovered / plants, and the runs that tumbled."""
+    from design.campaign import all_scenarios
     res = campaign(held)
     designs = list(res.summary["designs"])
-    from design.campaign import all_scenarios
     ran = next(iter(res.summary["designs"].values()))["scenarios"]
     scenarios = [sc.name for sc in all_scenarios() if sc.name in ran]      # verify's order
     lines = ["| scenario | " + " | ".join(designs) + " |", "|---" * (len(designs) + 1) + "|"]

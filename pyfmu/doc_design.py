@@ -1,7 +1,8 @@
 """The numbers of docs/design.md, from the code: the default designs (Drosophila, one sample per
 wingbeat, 5 ms delay, on the one-wingbeat map as ``hoverfmu design`` makes them; the robust one
-on the family of maps over the declared uncertainty, minutes), their certificates and their closed loops on the flapping FMU
-(``design.verify``), each computed once per process (``lru_cache``).
+on the family of maps over the declared uncertainty, minutes), their certificates and their
+closed loops on the flapping FMU (``design.verify``), each computed once per process
+(``lru_cache``).
 
 The generated blocks of docs/design.md are the functions of ``BLOCKS``; the values it marks with
 ``<!-- check: design.KEY -->`` are those of ``values()``.  ``python3 -m pyfmu.doc_numbers --write``
@@ -14,9 +15,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from design.recovery import DEFAULT_WINGBEATS as WINGBEATS   # per closed-loop run, as verify and the demo
+
 SPECIES = "drosophila"
 DELAY = 5e-3                 # s: the designs' sensing-plus-actuation delay (the CLI's default)
-from design.recovery import DEFAULT_WINGBEATS as WINGBEATS   # per closed-loop run, as verify and the demo
 PERTURBATIONS = ("pitch40", "roll100", "roll30", "yaw30", "forward", "sideways")
 LABELS = {"pitch40": "pitch 40°", "roll100": "roll 100°", "roll30": "roll 30°", "yaw30": "yaw 30°",
           "forward": "forward 0.2 m/s", "sideways": "sideways 0.2 m/s"}
@@ -672,7 +674,6 @@ def robust_block() -> str:
 def lqr_delays_block() -> str:
     """The LQR over the declared delay range (``hoverfmu design lqr --integral attitude --delay-range``)."""
     c = design("lqr_delays").certificate
-    T = period()
     maps, checks = len(c["spectral_radius_per_node"]), len(c["check_spectral_radius"])
     return (f"Drosophila, with its defaults: one gain over {maps} maps, checked at {checks} more; spectral radius "
             f"at most {c['value']:.4f} at the maps (asked: {c['required_radius_at_nodes']:.4f}, {c['decay_rate']:g}/s), "

@@ -235,8 +235,9 @@ def test_the_remainder_ball_needs_one_common_lyapunov_function(family):
 
 def test_a_rate_no_gain_holds_is_refused_naming_the_block_and_the_maps(family):
     """A decay of 500/s (V shrinking to a hundredth every wingbeat at every vertex map at once, the
-    commands within their ranges on ellipsoids that hold 20 deg: no gain does) is refused with a DesignError that names the block and every vertex map, so a
-    species whose family cannot be held says which maps (the demo puts the message in its report)."""
+    commands within their ranges on ellipsoids that hold 20 deg: no gain does) is refused with a
+    DesignError that names the block and every vertex map, so a species whose family cannot be
+    held says which maps (the demo puts the message in its report)."""
     from design.lqr import DesignError
     with pytest.raises(DesignError) as info:
         robust_polytope([v.plant for v in family.vertices], nominal=family.nominal.plant, decay_rate=500.0,

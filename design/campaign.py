@@ -154,6 +154,18 @@ def nominal_sample(species: Species, controller_delay: float, index: int = 0) ->
     return PlantSample(index, values, float(controller_delay), 0.0, False, None, nominal=True)
 
 
+def linear_radius(controller, plant) -> float:
+    """Spectral radius of a controller file's law closed on a plant's one-wingbeat map at the
+    map's own delay (``design.scaled.closed_loop_on_delayed_model``; the controller's delay is
+    taken from the map, as the campaign's plant imposes its delay on the controller).  Below one:
+    the linear sampled loop of that plant is stable."""
+    import copy
+    from .scaled import closed_loop_on_delayed_model
+    c = copy.copy(controller)
+    c.delay = plant.delay
+    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(c, plant)))))
+
+
 def fmu_parameters(species: Species, values: dict) -> dict[str, float]:
     """FMU parameters of a plant: the drawn values over the species', inertias rotated into the
     stroke-plane frame by the (drawn) body angle."""

@@ -373,7 +373,9 @@ DEFAULT_RANGE_EFFORT = 30.0
 # (docs/campaign.md, measured and not recorded)
 DEFAULT_RANGE_DECAY_RATE = 8.0
 DEFAULT_DOMINANT = 2
-DEFAULT_REMAINDER_SAMPLES = 12
+# drawn plants, each at its drawn sampling phase: on the maps of 40 other drawn plants the design
+# left 4 unstable with 12 of them at phase 0, 1 with 24 and 1 with 48 (measured by hand)
+DEFAULT_REMAINDER_SAMPLES = 24
 DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
 NODE_SPACING = 1e-3       # [s] between the nominal plant's delay nodes
 PHASE_NODE_SPACING = 1.75e-3   # [s] between the delay nodes of the maps at other sampling phases
@@ -423,20 +425,24 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     plants = [nominal(d) for d in nodes]
     check = [nominal(0.5 * (a + b)) for a, b in zip(nodes[:-1], nodes[1:])]
     info = {"nominal_delay_nodes_s": [float(d) for d in nodes], "family": None}
-    if family:
-        from pyfmu.polytope import map_family
-        # phase 0 only: the phase maps here are the nominal plant's, at their own delay nodes (below)
-        fam = map_family(species, dominant=dominant, delay_range=(lo, hi), nominal_delay=lo,
-                         remainder_samples=remainder_samples, seed=seed, phases=())
-        drawn = [r for r in fam.remainder if r.label.startswith("drawn")]
-        plants += [v.plant for v in fam.vertices] + [r.plant for r in drawn]
-        check += [r.plant for r in fam.remainder if not r.label.startswith("drawn")]
-        info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],
-                          "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
-                          "checked_one_at_a_time_ends": len(fam.remainder) - len(drawn)}
     phases = [float(ph) for ph in (phases or ())]
     if any(not 0.0 < ph < 1.0 for ph in phases):
         raise DesignError(f"lqr over delays: sampling phases {phases} must be in (0, 1)")
+    if family:
+        from pyfmu.polytope import map_family
+        # with phases, the drawn plants are read at the phase the campaign draws for each; the
+        # family's own maps of the nominal plant at other phases are left out (the nominal
+        # plant's phase maps are laid out at their own delay nodes below)
+        fam = map_family(species, dominant=dominant, delay_range=(lo, hi), nominal_delay=lo,
+                         remainder_samples=remainder_samples, seed=seed, phases=tuple(phases))
+        drawn = [r for r in fam.remainder if r.label.startswith("drawn")]
+        ends = [r for r in fam.remainder if not r.label.startswith(("drawn", "phase"))]
+        plants += [v.plant for v in fam.vertices] + [r.plant for r in drawn]
+        check += [r.plant for r in ends]
+        info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],
+                          "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
+                          "drawn_at_their_sampling_phases": bool(phases),
+                          "checked_one_at_a_time_ends": len(ends)}
     if phases:
         pcount = max(2, int(math.ceil((hi - lo) / phase_spacing - 1e-9)) + 1)
         pnodes = list(np.linspace(lo, hi, pcount))

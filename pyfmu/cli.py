@@ -969,7 +969,7 @@ def make_parser() -> argparse.ArgumentParser:
     d.add_argument("--delay-range", type=nonnegative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range); "
                         "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
-                        "parameters (--dominant, default 2; --remainder-samples, default 12; --seed, default 3; "
+                        "parameters (--dominant, default 2; --remainder-samples, default 24; --seed, default 3; "
                         "effort default 30, --decay-rate default 8; design.lqr_delays; several minutes)")
     d.add_argument("--peak", nargs="*", default=None, metavar="SCENARIO",
                    help="lqr --delay-range: a peak penalty on the linear responses of the node maps to verify's "
@@ -981,7 +981,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="lqr --delay-range --peak: the angle deviation the penalty starts at [deg] (default 45)")
     d.add_argument("--phases", type=float, nargs="*", default=None, metavar="FRACTION",
                    help="lqr --delay-range: the nominal plant's maps at these other sampling phases (fractions of the "
-                        "wingbeat) join the design maps, at delays 1.75 ms apart; robust (sampled): the nominal plant "
+                        "wingbeat) join the design maps, at delays 1.75 ms apart, and the drawn plants are read at "
+                        "their drawn phases; robust (sampled): the nominal plant "
                         "at these phases at every delay node, and the drawn plants at their drawn phases, join the "
                         "remainder plants (default 0.25 0.5 0.75; no values: phase 0 only)")
     d.add_argument("--warm-start", default=None, metavar="FILE",

@@ -22,6 +22,10 @@ SEED = 1
 WINGBEATS = doc_design.WINGBEATS     # verify's run length, the campaign's default
 HELD = {"delay_range": (0.005, 0.00501), "sampling_phase": (0.0, 0.001)}   # the designs' delay, phase 0
 DELAYS_MS = (5, 6, 7, 8, 9, 10, 11, 12)
+LONG_WINGBEATS = 600     # a run five times verify's: long enough for a decay of 2/s to reach the bands
+LONG_DESIGNS = ("lqr_delays", "robust")
+LINEAR_SAMPLES = 40      # drawn plants of the linear check (maps only, no runs)
+LINEAR_SEED = 2          # other plants than the campaign's and the designs' own
 SWEEP_PERTURBATION = {"theta": math.radians(10)}
 
 
@@ -137,6 +141,76 @@ def robust_block() -> str:
             f"{int(mine['recovered'].sum())}.")
 
 
+def moved_scenarios() -> list[str]:
+    """The perturbations and the unsteady scenarios: no disturbance persists."""
+    from design.campaign import all_scenarios
+    return [s.name for s in all_scenarios() if s.group in ("perturbation", "unsteady")]
+
+
+@lru_cache(maxsize=1)
+def long_campaign():
+    """LONG_DESIGNS on the campaign's plants (everything drawn), the moved scenarios only, over
+    LONG_WINGBEATS."""
+    from design.campaign import run_campaigns
+    files = controller_files()
+    return run_campaigns([files[n] for n in LONG_DESIGNS], samples=SAMPLES, seed=SEED, wingbeats=LONG_WINGBEATS,
+                         scenarios=moved_scenarios(), workers=2, progress=False)
+
+
+def long_block() -> str:
+    """What the designs of LONG_DESIGNS do given LONG_WINGBEATS, beside the same runs at WINGBEATS."""
+    long_t, t = long_campaign().table, campaign(False).table
+    period = doc_design.period()
+    lines = [f"    hoverfmu campaign {' '.join(n + '.json' for n in LONG_DESIGNS)} --samples {SAMPLES} --seed {SEED} "
+             f"--wingbeats {LONG_WINGBEATS} --scenarios {' '.join(moved_scenarios())}",
+             "", f"The same plants, the perturbations and the unsteady scenarios ({len(moved_scenarios())} per plant), "
+             f"over {LONG_WINGBEATS} wingbeats ({LONG_WINGBEATS * period:.2f} s) beside {WINGBEATS} "
+             f"({WINGBEATS * period:.2f} s):", "",
+             f"| design | recovered, {WINGBEATS} wingbeats | recovered, {LONG_WINGBEATS} | tumbled, {WINGBEATS} | "
+             f"tumbled, {LONG_WINGBEATS} | tumbles over {LONG_WINGBEATS}, by scenario | peak sideslip v of those [m/s] |",
+             "|---|---|---|---|---|---|---|"]
+    for name in LONG_DESIGNS:
+        mine = long_t[long_t["design"] == name]
+        short = t[(t["design"] == name) & t["scenario"].isin(set(mine["scenario"]))]
+        where = ", ".join(f"{s} {n}" for s, n in sorted(mine[mine["tumbled"]]["scenario"].value_counts().items())) or "none"
+        v = mine[mine["tumbled"]]["peak_v"]
+        sideslip = f"{v.min():.2f}–{v.max():.2f}" if len(v) else "–"
+        lines.append(f"| {name} | {int(short['recovered'].sum())}/{len(short)} | {int(mine['recovered'].sum())}/{len(mine)} | "
+                     f"{int(short['tumbled'].sum())} | {int(mine['tumbled'].sum())} | {where} | {sideslip} |")
+    return "\n".join(lines)
+
+
+@lru_cache(maxsize=1)
+def linear_radii() -> dict[str, list[float]]:
+    """{design: spectral radius of its law on each map} over the maps of LINEAR_SAMPLES plants
+    drawn as the campaign draws them (seed LINEAR_SEED), each at its delay and sampling phase."""
+    from design.campaign import draw_samples, linear_radius
+    from .polytope import sample_maps
+    from .species import load_species
+    samples = draw_samples(load_species(doc_design.SPECIES), LINEAR_SAMPLES, LINEAR_SEED, doc_design.DELAY)
+    maps = sample_maps(doc_design.SPECIES, samples)
+    return {name: [linear_radius(controller(name), m) for m in maps] for name in DESIGNS}
+
+
+def linear_block() -> str:
+    """Each design's linear loop on the maps of drawn plants: how many it leaves unstable."""
+    import numpy as np
+    radii = linear_radii()
+    rate = {n: -math.log(max(r)) / doc_design.period() for n, r in radii.items() if max(r) < 1}
+    lines = [f"{LINEAR_SAMPLES} plants drawn as the campaign draws them (seed {LINEAR_SEED}), each design's law closed on "
+             "each plant's one-wingbeat map at its own delay and sampling phase (`pyfmu.polytope.sample_maps`, "
+             "`design.campaign.linear_radius`); ρ is the spectral radius per wingbeat:", "",
+             "| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ |", "|---|---|---|---|---|"]
+    for name, r in radii.items():
+        r = np.asarray(r)
+        lines.append(f"| {name} | {int(np.sum(r >= 1))}/{len(r)} | {int(np.sum(r > 0.99))} | {np.median(r):.4f} | "
+                     f"{r.max():.4f} |")
+    held = [n for n in DESIGNS if n in rate]
+    lines += ["", "Stable on every one of these plants: " + (", ".join(f"{n} (slowest decay {rate[n]:.2f}/s)" for n in held)
+                                                           or "none of the designs") + "."]
+    return "\n".join(lines)
+
+
 @lru_cache(maxsize=None)
 def delay_run(name: str, delay_ms: int):
     """pitch 10 deg on the nominal plant with the plant's delay set (WINGBEATS)."""
@@ -224,4 +298,5 @@ def values() -> dict[str, float]:
 
 
 BLOCKS = {"campaign_results": results_block, "campaign_delay": delay_block, "campaign_fly": fly_block,
-          "campaign_robust": robust_block}
+          "campaign_robust": robust_block, "campaign_linear": linear_block,
+          "campaign_long": long_block}

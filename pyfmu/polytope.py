@@ -306,6 +306,24 @@ def map_family(species: str | Path | Species = "drosophila", *, dominant: int = 
                      vertices=vertices, remainder=remainder, fmu_runs=builder.runs, phases=list(phases))
 
 
+def sample_maps(species: str | Path | Species, samples, steps_per_wingbeat: int = 512) -> list:
+    """The one-wingbeat map (``design.plant.DiscretePlant``) of each campaign plant
+    (``design.campaign.PlantSample``) as the campaign flies it: its species values, the unsteady
+    terms as drawn, its delay, read at its sampling phase (a fraction of the wingbeat), at its own
+    trim on the flapping orbit.  What the linear check of a controller on drawn plants closes its
+    law on (``design.campaign.linear_radius``)."""
+    from . import analysis
+    a = analysis.analysis(species if not isinstance(species, Species) else species.path)
+    sp = a.species if not isinstance(species, Species) else species
+    builder = _Builder(sp, a.fmu, a.trim.inputs, steps_per_wingbeat)
+    box = {b[0] for b in box_parameters(sp)}
+    out = []
+    for s in samples:
+        values = {k: v for k, v in s.values.items() if k in box}     # r1_hat follows r2_hat
+        out.append(builder.plants(values, s.unsteady, [s.delay], float(s.sample_phase))[0])
+    return out
+
+
 def _checked_phases(phases) -> list[float]:
     """The sampling phases as floats, each in (0, 1) (phase 0 is the family's own), no repeats."""
     try:

@@ -1,15 +1,14 @@
 """One LQR gain over the one-wingbeat maps at several delays (design.lqr_delays): its certificate
 against an independent construction of each closed loop, the single-delay LQR it replaces being
 unstable at the long delay, and the long delay on the flapping FMU."""
-import copy
 import math
 
 import numpy as np
 import pytest
 
+from design.campaign import linear_radius
 from design.lqr import ATTITUDE, DesignError, lqr
 from design.lqr_delays import delay_range_lqr
-from design.scaled import closed_loop_on_delayed_model
 from design.verify import controller_reference, simulate_closed_loop
 
 NODES_MS = (5.0, 8.5, 12.0)
@@ -33,13 +32,10 @@ def over_delays(maps):
                            integral=ATTITUDE, effort=30.0, delay=5e-3)
 
 
-def _radius(ctrl, plant):
-    """The spectral radius of the SI controller file's law closed around the exact delayed model
-    of the map at the map's own delay (design.scaled.closed_loop_on_delayed_model: the law from
-    the file's matrices, not the design's scaled loop)."""
-    c = copy.copy(ctrl)
-    c.delay = plant.delay
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(c, plant)))))
+# The spectral radius of the SI controller file's law closed around the exact delayed model of
+# the map at the map's own delay (design.scaled.closed_loop_on_delayed_model: the law from the
+# file's matrices, not the design's scaled loop)
+_radius = linear_radius
 
 
 def test_one_gain_holds_every_delay_node_and_check(over_delays, maps):

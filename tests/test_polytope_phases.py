@@ -139,3 +139,20 @@ def test_cli_robust_passes_the_phases(monkeypatch, capsys):
     assert main(["design", "robust", "--model", "sampled", "--phases", "1.5"]) == 2
     err = capsys.readouterr().err
     assert "phases = (1.5,)" in err and "Traceback" not in err
+
+
+def test_sample_maps_of_the_nominal_sample_is_the_sampled_models_map():
+    """``sample_maps`` of the campaign's nominal plant (nominal values set as FMU parameters,
+    phase 0, terms off) against the sampled model of the species' own FMU at its start values
+    (``pyfmu.analysis.sampled_report``, another path to the trim and the map): the same map."""
+    from design.campaign import nominal_sample
+    from design.plant import DiscretePlant
+    from pyfmu import analysis
+    from pyfmu.polytope import sample_maps
+    delay = 7e-3
+    got = sample_maps("drosophila", [nominal_sample(load_species("drosophila"), delay)])[0]
+    ref = DiscretePlant.from_dict(analysis.sampled_report("drosophila", got.sample_time, delay))
+    assert got.delay == ref.delay == delay and got.states == ref.states and got.inputs == ref.inputs
+    for name in ("Phi", "Gamma_first", "Gamma_second"):
+        a, b = getattr(got, name), getattr(ref, name)
+        assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max(), name

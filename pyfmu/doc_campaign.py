@@ -25,6 +25,8 @@ DELAYS_MS = (5, 6, 7, 8, 9, 10, 11, 12)
 LONG_WINGBEATS = 600     # a run five times verify's: long enough for a decay of 2/s to reach the bands
 LONG_DESIGNS = ("lqr_delays", "robust")
 LINEAR_SAMPLES = 40      # drawn plants of the linear check (maps only, no runs)
+# the fly's loops command the wingbeat frequency too, which a one-wingbeat map holds (its period)
+LINEAR_DESIGNS = tuple(n for n in DESIGNS if n != "fly")
 LINEAR_SEED = 2          # other plants than the campaign's and the designs' own
 SWEEP_PERTURBATION = {"theta": math.radians(10)}
 
@@ -189,7 +191,7 @@ def linear_radii() -> dict[str, list[float]]:
     from .species import load_species
     samples = draw_samples(load_species(doc_design.SPECIES), LINEAR_SAMPLES, LINEAR_SEED, doc_design.DELAY)
     maps = sample_maps(doc_design.SPECIES, samples)
-    return {name: [linear_radius(controller(name), m) for m in maps] for name in DESIGNS}
+    return {name: [linear_radius(controller(name), m) for m in maps] for name in LINEAR_DESIGNS}
 
 
 def linear_block() -> str:
@@ -199,13 +201,14 @@ def linear_block() -> str:
     rate = {n: -math.log(max(r)) / doc_design.period() for n, r in radii.items() if max(r) < 1}
     lines = [f"{LINEAR_SAMPLES} plants drawn as the campaign draws them (seed {LINEAR_SEED}), each design's law closed on "
              "each plant's one-wingbeat map at its own delay and sampling phase (`pyfmu.polytope.sample_maps`, "
-             "`design.campaign.linear_radius`); ρ is the spectral radius per wingbeat:", "",
+             "`design.campaign.linear_radius`); ρ is the spectral radius per wingbeat (not the fly's loops, which "
+             "command the wingbeat frequency too, the period of the maps):", "",
              "| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ |", "|---|---|---|---|---|"]
     for name, r in radii.items():
         r = np.asarray(r)
         lines.append(f"| {name} | {int(np.sum(r >= 1))}/{len(r)} | {int(np.sum(r > 0.99))} | {np.median(r):.4f} | "
                      f"{r.max():.4f} |")
-    held = [n for n in DESIGNS if n in rate]
+    held = [n for n in LINEAR_DESIGNS if n in rate]
     lines += ["", "Stable on every one of these plants: " + (", ".join(f"{n} (slowest decay {rate[n]:.2f}/s)" for n in held)
                                                            or "none of the designs") + "."]
     return "\n".join(lines)
@@ -294,6 +297,10 @@ def values() -> dict[str, float]:
         moved = runs[runs["group"].isin(("perturbation", "unsteady"))]
         out.update({f"drawn_{d}_percent": 100 * runs["recovered"].mean(), f"drawn_{d}_tumbled": int(runs["tumbled"].sum()),
                     f"drawn_{d}_perturbations_percent": 100 * moved["recovered"].mean()})
+    # the linear check: how many of its drawn plants each design's linear loop leaves unstable
+    out["linear_samples"] = LINEAR_SAMPLES
+    for name, radii in linear_radii().items():
+        out[f"linear_{name}_unstable"] = sum(1 for r in radii if r >= 1)
     return out
 
 

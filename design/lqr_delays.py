@@ -376,7 +376,7 @@ DEFAULT_DOMINANT = 2
 # drawn plants, each at its drawn sampling phase: on the maps of 40 other drawn plants the design
 # left 4 unstable with 12 of them at phase 0, 1 with 24 and 1 with 48 (measured by hand)
 DEFAULT_REMAINDER_SAMPLES = 24
-DEFAULT_SEED = 3          # not the campaign's seeds (0, 1): the design does not see the test plants
+DEFAULT_SEED = 3          # not the campaign's (0, 1) nor the linear check's (2): the design does not see the test plants
 NODE_SPACING = 1e-3       # [s] between the nominal plant's delay nodes
 PHASE_NODE_SPACING = 1.75e-3   # [s] between the delay nodes of the maps at other sampling phases
 DEFAULT_PHASES = polytope.DEFAULT_PHASES    # why these three: there
@@ -431,12 +431,12 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     if family:
         from pyfmu.polytope import map_family
         # with phases, the drawn plants are read at the phase the campaign draws for each; the
-        # family's own maps of the nominal plant at other phases are left out (the nominal
-        # plant's phase maps are laid out at their own delay nodes below)
+        # nominal plant's phase maps are laid out below, at their own delay nodes
         fam = map_family(species, dominant=dominant, delay_range=(lo, hi), nominal_delay=lo,
-                         remainder_samples=remainder_samples, seed=seed, phases=tuple(phases))
+                         remainder_samples=remainder_samples, seed=seed, phases=tuple(phases),
+                         nominal_phase_maps=False)
         drawn = [r for r in fam.remainder if r.label.startswith("drawn")]
-        ends = [r for r in fam.remainder if not r.label.startswith(("drawn", "phase"))]
+        ends = [r for r in fam.remainder if not r.label.startswith("drawn")]
         plants += [v.plant for v in fam.vertices] + [r.plant for r in drawn]
         check += [r.plant for r in ends]
         info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],

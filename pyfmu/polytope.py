@@ -213,7 +213,7 @@ def map_family(species: str | Path | Species = "drosophila", *, dominant: int = 
                delay_range: tuple[float, float] | None = None, nominal_delay: float | None = None,
                remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = 0, steps_per_wingbeat: int = 512,
                include: tuple[str, ...] | None = None, delay_spacing: float = DEFAULT_DELAY_SPACING,
-               phases: tuple[float, ...] = DEFAULT_PHASES) -> MapFamily:
+               phases: tuple[float, ...] = DEFAULT_PHASES, nominal_phase_maps: bool = True) -> MapFamily:
     """The family of maps of the module docstring.  delay_range [s]: default the species'
     sensing_delay range (else the nominal delay alone); nominal_delay [s]: default the species'
     sensing_delay value (else 5 ms); include: restrict the box to these parameter names (tests);
@@ -224,7 +224,9 @@ def map_family(species: str | Path | Species = "drosophila", *, dominant: int = 
     the weights of the phase-0 nominal plant at that delay (the phase is no vertex dimension).
     The same switch puts the drawn remainder plants at the phase the campaign draws for them
     (``PlantSample.sample_phase``; a fraction of the controller period, here one wingbeat):
-    with phases=() every map is at phase 0, as before the phases were added."""
+    with phases=() every map is at phase 0, as before the phases were added.  nominal_phase_maps
+    False leaves out the nominal plant's phase maps (the drawn plants stay at their phases; for
+    ``design.lqr_delays``, which lays out its own)."""
     from design.campaign import draw_samples
     from design.lqr import bryson_weights
     from design.mixer import VIRTUAL
@@ -296,7 +298,7 @@ def map_family(species: str | Path | Species = "drosophila", *, dominant: int = 
             remainder.append(FamilyPlant(values, on, s.delay, plant, label=f"drawn sample {s.index}"
                                          + (f", phase {phase:.3f}" if phase else ""), phase=phase))
     # 4. the nominal plant at the other sampling phases, at every delay node
-    for phase in phases:
+    for phase in phases if nominal_phase_maps else ():
         for d, plant in zip(delays, builder.plants({}, False, delays, phase)):
             remainder.append(FamilyPlant({}, False, d, plant, label=f"phase {phase:g}, delay {d * 1e3:.2f} ms",
                                          phase=phase))

@@ -156,3 +156,15 @@ def test_sample_maps_of_the_nominal_sample_is_the_sampled_models_map():
     for name in ("Phi", "Gamma_first", "Gamma_second"):
         a, b = getattr(got, name), getattr(ref, name)
         assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max(), name
+
+
+def test_without_the_nominal_phase_maps_the_drawn_plants_keep_their_phase(family):
+    """nominal_phase_maps=False (design.lqr_delays lays out its own): no nominal plant at another
+    phase, and the drawn plant is the same map at the same phase as with them."""
+    bare = map_family("drosophila", dominant=1, include=(PARAMETER,), remainder_samples=1, delay_range=DELAYS,
+                      phases=PHASES, nominal_phase_maps=False)
+    assert phase_plants(bare) == []
+    (with_maps,) = [r for r in family.remainder if r.label.startswith("drawn")]
+    (without,) = [r for r in bare.remainder if r.label.startswith("drawn")]
+    assert without.phase == with_maps.phase > 0 and without.label == with_maps.label
+    assert np.array_equal(without.plant.Phi, with_maps.plant.Phi)

@@ -395,8 +395,10 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     if scheduler:
         return Client(scheduler), None
     import logging
+    # CRITICAL: a worker whose heartbeat races the scheduler's shutdown logs a CommClosedError
+    # traceback at ERROR; a task's own failure still reaches us as the future's exception
     cluster = LocalCluster(n_workers=int(workers or os.cpu_count() or 1), threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.CRITICAL)
     return Client(cluster.scheduler_address), cluster
 
 

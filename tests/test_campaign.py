@@ -234,3 +234,20 @@ def test_the_same_context_runs_again_and_again_on_one_client(prepared, client, s
         assert workers == 2 and len(rows) == 2
         first = first or rows
         assert rows == first
+
+
+def test_a_failing_run_on_a_worker_reaches_the_caller(prepared, species):
+    """connect() silences the workers' logs below CRITICAL (a heartbeat racing the shutdown
+    logged a traceback at ERROR); a run that fails on a worker must still fail the campaign."""
+    import dataclasses
+    controller, _, ctx = prepared
+    good = C.draw_samples(species, 1, 3, controller.delay)[0]
+    bad = dataclasses.replace(good, delay=-1.0)
+    client, cluster = C.connect(None, 1)
+    try:
+        with pytest.raises(Exception, match="delay"):
+            C.run_plan(dataclasses.replace(ctx, wingbeats=4), [bad], C.select_scenarios(["pitch40"]),
+                       client=client, progress=False)
+    finally:
+        client.close()
+        cluster.close()

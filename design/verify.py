@@ -19,7 +19,7 @@ from pyfmu.simulate import BODY_STATES, model_description, operating_point, set_
 
 from .controller import OutputFeedback, StateFeedback
 from .mixer import clip
-from .recovery import ANGLE_BAND, VELOCITY_BAND, Recovery, assess, wrap_angle
+from .recovery import ANGLE_BAND, Recovery, assess, wrap_angle
 
 SUBSTEPS = 16
 SCENARIOS = {

@@ -22,7 +22,7 @@ from design.recovery import DEFAULT_WINGBEATS as RUN_WINGBEATS
 from . import __version__, analysis, plots
 from . import build as _build
 from .progress import stage as _stage
-from .cli_args import (Parser, damping_ratio, nonnegative_float, parse_typed, positive_float, positive_int)
+from .cli_args import (Parser, damping_ratio, nonnegative_float, parse_typed, positive_float)
 from .hover import TrimError
 from .simulate import (BODY_STATES, SimulationError, model_description, plot_states, read_input_csv, simulate,
                        write_csv)

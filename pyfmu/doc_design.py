@@ -752,9 +752,9 @@ PEAK_OUTPUTS = ("phi", "theta", "psi", "u", "v", "w")
 
 def _peak_rows(c) -> list[str]:
     g, w = c["guaranteed_bound_display"], c["worst_case_over_bound"]
-    return [f"| guaranteed bound | " + " | ".join(f"{g[s]:.3g}°" if s in ("phi", "theta", "psi") else f"{g[s]:.3g} m/s"
+    return ["| guaranteed bound | " + " | ".join(f"{g[s]:.3g}°" if s in ("phi", "theta", "psi") else f"{g[s]:.3g} m/s"
                                                  for s in PEAK_OUTPUTS) + " |",
-            f"| exact worst case on the design model / bound | " + " | ".join(f"{w[s]:.3f}" for s in PEAK_OUTPUTS) + " |"]
+            "| exact worst case on the design model / bound | " + " | ".join(f"{w[s]:.3f}" for s in PEAK_OUTPUTS) + " |"]
 
 
 def peak_block() -> str:

@@ -170,7 +170,7 @@ def section8(species: str = "drosophila") -> str:
     zero = [k for k in analytic.DERIVATIVE_NAMES if k not in units]
     assert all(abs(d[k]) < 1e-20 and abs(dp[k]) < 1e-20 for k in zero), "a derivative zero by symmetry is not"
     lines += [f"| {', '.join(zero)} | 0 | 0 | 0 |", "",
-              f"Eigenvalues, against Cheng & Deng's Table 3 (DSCC 2010, f ≈ 218 Hz):", "",
+              "Eigenvalues, against Cheng & Deng's Table 3 (DSCC 2010, f ≈ 218 Hz):", "",
               "| mode | this model [1/s] | λ/f | paper variant [1/s] | Cheng & Deng [1/s] | C&D λ/f |",
               "|---|---|---|---|---|---|"]
     for plane, short in (("longitudinal", "lon."), ("lateral", "lat.")):

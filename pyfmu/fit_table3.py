@@ -136,7 +136,7 @@ def main(argv=None) -> int:
     print(f"# {rep['species']}: fitted to Cheng & Deng 2010 Table 3: hinge height and mid-stroke AoA")
     print(f"  optimum (analytic model, paper variant): h {o['hinge_height'] * 1e3:.3f} mm, "
           f"AoA {math.degrees(o['aoa']):.2f} deg")
-    print(f"# largest relative error against the eight numbers of Table 3")
+    print("# largest relative error against the eight numbers of Table 3")
     models = list(rep["points"]["file"]["max_error"])
     print(f"  {'values':<34}" + "".join(f"{m:>16}" for m in models))
     for key, label in (("unfitted", "unfitted estimates"), ("file", "fitted (species file)")):

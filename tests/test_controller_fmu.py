@@ -3,7 +3,6 @@ law behind the plant's generic FMI glue.  It passes FMPy's validation and `fmuto
 flown against the plant FMU in a plain FMPy loop (both stepped with the same communication
 step, outputs copied to inputs by name) it gives design.verify's recovery; bad parameters are
 refused with fmi2Error and their name."""
-import copy
 import math
 import shutil
 import subprocess

@@ -2,7 +2,6 @@
 undisturbed hover stays on the orbit (the averaged model's drift kept as a regression), the
 H-infinity LMI design's gamma at its optimum (an independent norm and an independent
 infeasibility check), reproducible, and hinfsyn's own stability and anti-windup."""
-import dataclasses
 import json
 import math
 import subprocess
@@ -17,9 +16,9 @@ from design.hinfsyn import hinfsyn
 from design.lmitools import decoupled_blocks
 from design.lqr import bryson_weights, disturbance_scale, lqr
 from design.mixer import VIRTUAL
-from design.plant import DiscretePlant, Plant
+from design.plant import DiscretePlant
 from design.scaled import scaled_model
-from design.verify import SCENARIOS, controller_reference, simulate_closed_loop, with_orbit_reference
+from design.verify import controller_reference, simulate_closed_loop, with_orbit_reference
 from pyfmu import analysis
 
 DELAY = 5e-3
@@ -74,7 +73,7 @@ def test_hinf_gamma_is_within_one_percent_of_the_optimum(sampled_plant, hinf_sam
     assert cert["achieved_hinf_norm"] >= 0.99 * cert["gamma"]
     # the controller's own norm, by SLICOT's AB13DD (python-control), independent of the sweep
     sm, x_scale, v_scale = _scaled(sampled_plant, bound)
-    N, n, m = sm.F.shape[0], len(sampled_plant.states), len(VIRTUAL)
+    N, m = sm.F.shape[0], len(VIRTUAL)
     K_s = np.diag(1 / v_scale) @ hinf_sampled.K @ np.diag(np.concatenate([x_scale, sm.w_scale]))
     perf = [sampled_plant.states.index(s) for s in PERFORMANCE]
     C = np.vstack([np.eye(N)[perf], -math.sqrt(cert["effort"]) * K_s])

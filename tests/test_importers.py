@@ -4,7 +4,6 @@ modelDescription then passes FMPy's validation); both fly as FMPy does."""
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from fmpy import simulate_fmu

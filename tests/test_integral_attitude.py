@@ -2,8 +2,6 @@
 once per wingbeat: which integrators the controls can hold (the steady-state rank condition),
 the steady command under a constant torque against the plant's own trim of it, the pitch offset
 on the FMU, and the campaign's drawn plants with the delay held."""
-import math
-
 import numpy as np
 import pytest
 

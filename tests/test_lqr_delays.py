@@ -6,6 +6,9 @@ import math
 import numpy as np
 import pytest
 
+# linear_radius: the spectral radius of the SI controller file's law closed around the exact
+# delayed model of the map at the map's own delay (the law from the file's matrices, not the
+# design's scaled loop)
 from design.campaign import linear_radius
 from design.lqr import ATTITUDE, DesignError, lqr
 from design.lqr_delays import delay_range_lqr
@@ -32,10 +35,6 @@ def over_delays(maps):
                            integral=ATTITUDE, effort=30.0, delay=5e-3)
 
 
-# The spectral radius of the SI controller file's law closed around the exact delayed model of
-# the map at the map's own delay (design.scaled.closed_loop_on_delayed_model: the law from the
-# file's matrices, not the design's scaled loop)
-_radius = linear_radius
 
 
 def test_one_gain_holds_every_delay_node_and_check(over_delays, maps):
@@ -43,10 +42,10 @@ def test_one_gain_holds_every_delay_node_and_check(over_delays, maps):
     certificate states; the cost did not rise from the start; the file carries the delay asked."""
     cert = over_delays.certificate
     for d, r in zip(NODES_MS, cert["spectral_radius_per_node"]):
-        assert _radius(over_delays, maps[d]) == pytest.approx(r, rel=1e-8)
+        assert linear_radius(over_delays, maps[d]) == pytest.approx(r, rel=1e-8)
         assert r < 1
     for d, r in zip(CHECKS_MS, cert["check_spectral_radius"]):
-        assert _radius(over_delays, maps[d]) == pytest.approx(r, rel=1e-8)
+        assert linear_radius(over_delays, maps[d]) == pytest.approx(r, rel=1e-8)
         assert r < 1
     assert cert["cost"] <= cert["start_cost"]
     assert over_delays.delay == 5e-3 and cert["internal_delay_s"] == pytest.approx(8.5e-3)
@@ -57,8 +56,8 @@ def test_the_single_delay_lqr_does_not_hold_the_range(maps):
     """The LQR made for 5 ms (same integrators) is unstable on the 12 ms map: the reason for the
     design over the range."""
     single = lqr(maps[5.0], maps[5.0].sample_time, delay=5e-3, integral=ATTITUDE)
-    assert _radius(single, maps[5.0]) < 1
-    assert _radius(single, maps[12.0]) > 1
+    assert linear_radius(single, maps[5.0]) < 1
+    assert linear_radius(single, maps[12.0]) > 1
 
 
 def test_refuses_what_it_cannot_make(maps):
@@ -87,7 +86,7 @@ def test_a_decay_rate_asked_is_held_at_every_node(maps, over_delays):
     fast = delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[8.5], integral=ATTITUDE, effort=30.0,
                            decay_rate=rate)
     for d in NODES_MS:
-        assert _radius(fast, maps[d]) < math.exp(-rate * T)
+        assert linear_radius(fast, maps[d]) < math.exp(-rate * T)
     assert over_delays.certificate["value"] > math.exp(-rate * T)
 
 
@@ -155,12 +154,12 @@ def test_a_start_unstable_at_a_node_is_discounted_into_a_stable_design(maps):
     and its discount raised to one, and the design ends stable on every node (the file's law
     closed on each map, independently)."""
     single = lqr(maps[5.0], maps[5.0].sample_time, delay=5e-3, integral=ATTITUDE)
-    assert _radius(single, maps[12.0]) > 1
+    assert linear_radius(single, maps[12.0]) > 1
     ctrl = delay_range_lqr([maps[d] for d in NODES_MS], internal=maps[5.0], integral=ATTITUDE, effort=30.0,
                            start_gain=single, iterations=20)
     assert ctrl.certificate["start_effort"] == "warm start"
     for d in NODES_MS:
-        assert _radius(ctrl, maps[d]) < 1
+        assert linear_radius(ctrl, maps[d]) < 1
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -2,7 +2,7 @@
 structure agrees."""
 import pytest
 
-from pyfmu import analysis, load_species, paper
+from pyfmu import analysis, paper
 
 
 @pytest.mark.parametrize("key", ["bumblebee", "hawkmoth"])

@@ -7,7 +7,6 @@ A^T P A < rho^2 P checked with the certificate's P at each vertex (a P per verte
 default, parameter-dependent Lyapunov function), and at convex combinations of the independently
 built closed loops with P(a)^-1 = sum a_j P_j^-1.  A design that ignores the delay range fails
 that check at the long delay.  Few vertices (one parameter, two delays) keep it short."""
-import dataclasses
 import math
 
 import numpy as np

@@ -425,9 +425,11 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     plants = [nominal(d) for d in nodes]
     check = [nominal(0.5 * (a + b)) for a, b in zip(nodes[:-1], nodes[1:])]
     info = {"nominal_delay_nodes_s": [float(d) for d in nodes], "family": None}
-    phases = [float(ph) for ph in (phases or ())]
-    if any(not 0.0 < ph < 1.0 for ph in phases):
-        raise DesignError(f"lqr over delays: sampling phases {phases} must be in (0, 1)")
+    from pyfmu.polytope import checked_phases
+    try:
+        phases = checked_phases(phases, "lqr over delays")
+    except ValueError as err:
+        raise DesignError(str(err)) from None
     if family:
         from pyfmu.polytope import map_family
         # with phases, the drawn plants are read at the phase the campaign draws for each; the

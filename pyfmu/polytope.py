@@ -231,7 +231,7 @@ def map_family(species: str | Path | Species = "drosophila", *, dominant: int = 
     from design.lqr import bryson_weights
     from design.mixer import VIRTUAL
     from . import analysis
-    phases = _checked_phases(phases)
+    phases = checked_phases(phases)
     a = analysis.analysis(species if not isinstance(species, Species) else species.path)
     sp = a.species if not isinstance(species, Species) else species
     unc = sp.uncertainty.get("sensing_delay")
@@ -326,15 +326,16 @@ def sample_maps(species: str | Path | Species, samples, steps_per_wingbeat: int 
     return out
 
 
-def _checked_phases(phases) -> list[float]:
-    """The sampling phases as floats, each in (0, 1) (phase 0 is the family's own), no repeats."""
+def checked_phases(phases, who: str = "map_family") -> list[float]:
+    """The sampling phases as floats, each in (0, 1) (phase 0 is the family's own), no repeats;
+    else a ValueError that names ``who``."""
     try:
         out = [float(ph) for ph in (phases or ())]
     except (TypeError, ValueError):
-        raise ValueError(f"map_family: phases = {phases!r} must be a sequence of fractions of the wingbeat "
+        raise ValueError(f"{who}: phases = {phases!r} must be a sequence of fractions of the wingbeat "
                          "in (0, 1)") from None
     bad = [ph for ph in out if not 0.0 < ph < 1.0]
     if bad or len(set(out)) != len(out):
-        raise ValueError(f"map_family: phases = {tuple(out)} must be distinct fractions of the wingbeat in (0, 1) "
+        raise ValueError(f"{who}: phases = {tuple(out)} must be distinct fractions of the wingbeat in (0, 1) "
                          f"(exclusive: phase 0 is the family's own maps){'; not ' + ', '.join(map(str, bad)) if bad else ''}")
     return out

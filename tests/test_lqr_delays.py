@@ -67,6 +67,13 @@ def test_refuses_what_it_cannot_make(maps):
         delay_range_lqr([maps[5.0]], internal=maps[5.0], integral=("phi", "theta", "psi"))
 
 
+@pytest.mark.parametrize("phases", [(0.5, 1.2), (0.0,), (0.25, 0.25)])
+def test_refuses_sampling_phases_outside_the_wingbeat(phases):
+    from design.lqr_delays import over_declared_uncertainty
+    with pytest.raises(DesignError, match="lqr over delays: phases"):
+        over_declared_uncertainty("drosophila", None, phases=phases)
+
+
 def test_long_delay_on_the_fmu(fmu, over_delays, maps):
     """Pitch 10 deg on the nominal flapping FMU with a 12 ms delay: the design over the range
     recovers, the 5 ms LQR does not."""

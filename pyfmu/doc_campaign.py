@@ -194,6 +194,11 @@ def linear_radii() -> dict[str, list[float]]:
     return {name: [linear_radius(controller(name), m) for m in maps] for name in LINEAR_DESIGNS}
 
 
+def unstable(radii) -> int:
+    """How many of the loops with these spectral radii are unstable (rho >= 1)."""
+    return sum(1 for r in radii if r >= 1)
+
+
 def linear_block() -> str:
     """Each design's linear loop on the maps of drawn plants: how many it leaves unstable."""
     import numpy as np
@@ -206,7 +211,7 @@ def linear_block() -> str:
              "| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ |", "|---|---|---|---|---|"]
     for name, r in radii.items():
         r = np.asarray(r)
-        lines.append(f"| {name} | {int(np.sum(r >= 1))}/{len(r)} | {int(np.sum(r > 0.99))} | {np.median(r):.4f} | "
+        lines.append(f"| {name} | {unstable(r)}/{len(r)} | {int(np.sum(r > 0.99))} | {np.median(r):.4f} | "
                      f"{r.max():.4f} |")
     held = [n for n in LINEAR_DESIGNS if n in rate]
     lines += ["", "Stable on every one of these plants: " + (", ".join(f"{n} (slowest decay {rate[n]:.2f}/s)" for n in held)
@@ -300,7 +305,7 @@ def values() -> dict[str, float]:
     # the linear check: how many of its drawn plants each design's linear loop leaves unstable
     out["linear_samples"] = LINEAR_SAMPLES
     for name, radii in linear_radii().items():
-        out[f"linear_{name}_unstable"] = sum(1 for r in radii if r >= 1)
+        out[f"linear_{name}_unstable"] = unstable(radii)
     return out
 
 

@@ -414,6 +414,10 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     lo, hi = (float(x) for x in delay_range)
     if not 0 <= lo < hi:
         raise DesignError(f"lqr over delays: delay range [{lo}, {hi}] s must have 0 <= low < high")
+    try:
+        phases = polytope.checked_phases(phases, "lqr over delays")
+    except ValueError as err:
+        raise DesignError(str(err)) from None
     rep = analysis.linearize_report(species)
     T = 1.0 / rep["trim"]["inputs"]["frequency"]
 
@@ -425,11 +429,6 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     plants = [nominal(d) for d in nodes]
     check = [nominal(0.5 * (a + b)) for a, b in zip(nodes[:-1], nodes[1:])]
     info = {"nominal_delay_nodes_s": [float(d) for d in nodes], "family": None}
-    from pyfmu.polytope import checked_phases
-    try:
-        phases = checked_phases(phases, "lqr over delays")
-    except ValueError as err:
-        raise DesignError(str(err)) from None
     if family:
         from pyfmu.polytope import map_family
         # with phases, the drawn plants are read at the phase the campaign draws for each; the

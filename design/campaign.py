@@ -154,16 +154,17 @@ def nominal_sample(species: Species, controller_delay: float, index: int = 0) ->
     return PlantSample(index, values, float(controller_delay), 0.0, False, None, nominal=True)
 
 
-def linear_radius(controller, plant) -> float:
+def linear_radius(controller, plant, input_gain: float = 1.0) -> float:
     """Spectral radius of a controller file's law closed on a plant's one-wingbeat map at the
     map's own delay (``design.scaled.closed_loop_on_delayed_model``; the controller's delay is
     taken from the map, as the campaign's plant imposes its delay on the controller).  Below one:
-    the linear sampled loop of that plant is stable."""
+    the linear sampled loop of that plant is stable.  input_gain: the plant's commands scaled by
+    it (``design.margins``)."""
     import copy
     from .scaled import closed_loop_on_delayed_model
     c = copy.copy(controller)
     c.delay = plant.delay
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(c, plant)))))
+    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(c, plant, input_gain=input_gain)))))
 
 
 def fmu_parameters(species: Species, values: dict) -> dict[str, float]:

@@ -189,12 +189,15 @@ def to_state_feedback(sm: ScaledModel, K_s: np.ndarray, plant: Plant, design: st
                          virtual_limits=sm.v_scale.copy() if limit_commands else None)
 
 
-def closed_loop_on_delayed_model(controller, plant: Plant, x_scale=None, v_scale=None) -> np.ndarray:
+def closed_loop_on_delayed_model(controller, plant: Plant, x_scale=None, v_scale=None,
+                                 input_gain: float = 1.0) -> np.ndarray:
     """The closed-loop matrix of a discrete controller (anything with ``linear_form``, ``states``,
     ``sample_time`` and ``delay``: StateFeedback, OutputFeedback) on the exact model of the plant
     sampled at its period with its delay (zero-order hold, the input lag, the delay as states;
     Bryson-scaled for conditioning, which leaves the eigenvalues as they are).  State
-    (z, w): the plant model's and the controller's; spectral radius < 1 is closed-loop stability."""
+    (z, w): the plant model's and the controller's; spectral radius < 1 is closed-loop stability.
+    input_gain: the plant's commands act input_gain times as strongly as the model says (all
+    inputs at once, after the controller: the gain margin's factor, ``design.margins``)."""
     if not controller.sample_time:
         raise ValueError("closed_loop_on_delayed_model: the controller has no sample_time (a continuous design)")
     if tuple(controller.inputs) != tuple(plant.inputs) or tuple(controller.virtual) != VIRTUAL:
@@ -210,5 +213,6 @@ def closed_loop_on_delayed_model(controller, plant: Plant, x_scale=None, v_scale
     Cy = np.zeros((len(idx), sm.N))                  # y (SI) from the scaled model state
     Cy[np.arange(len(idx)), idx] = np.asarray(x_scale)[idx]
     A, B, C, D = controller.linear_form()
-    Gv = sm.G @ np.diag(1 / np.asarray(v_scale))      # the model's input is v / range
+    # the model's input is v / range, scaled by the plant's input gain
+    Gv = float(input_gain) * sm.G @ np.diag(1 / np.asarray(v_scale))
     return np.block([[sm.F + Gv @ D @ Cy, Gv @ C], [B @ Cy, A]])

@@ -771,6 +771,8 @@ def cmd_uncertainty(args) -> int:
 
 
 def cmd_campaign(args) -> int:
+    if args.linear:
+        return _linear_check(args)
     from design.campaign import run_campaigns, summary_markdown, write_outputs
     scenarios = [s for item in (args.scenarios or ["all"]) for s in item.split(",") if s]
     result = run_campaigns(args.controller, species=args.species, samples=args.samples, seed=args.seed,
@@ -789,6 +791,45 @@ def cmd_campaign(args) -> int:
     if args.min_success is not None and rate < args.min_success:
         print(f"hoverfmu campaign: success rate {rate:.1%} below --min-success {args.min_success:.1%}", file=sys.stderr)
         return 1
+    return 0
+
+
+def _linear_check(args) -> int:
+    """campaign --linear: each file's law on the drawn plants' one-wingbeat maps, no runs."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from design.controller import load_controller
+    from design.margins import K_MAX, K_MIN, linear_check, summary
+    unused = [flag for flag, value in (("--scenarios", args.scenarios), ("--scheduler", args.scheduler),
+                                       ("--workers", args.workers), ("--sampling-phase", args.sampling_phase),
+                                       ("--delay-range", args.delay_range), ("--min-success", args.min_success))
+              if value is not None]
+    if unused:
+        raise ValueError(f"campaign --linear: {', '.join(unused)} not used by the linear check (no runs; the plants "
+                         "are drawn from the species' declared uncertainty)")
+    controllers = {Path(p).stem: load_controller(p) for p in args.controller}
+    species = args.species or json.loads(Path(args.controller[0]).read_text()).get("species", "drosophila")
+    checks = linear_check(controllers, species, args.samples, args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = out / "linear.parquet"
+    pd.DataFrame([c.row() for c in checks]).to_parquet(table, index=False)
+    result = summary(checks)
+    if _dump({"species": species, "samples": args.samples, "seed": args.seed, "designs": result,
+              "outputs": {"table": str(table)}}, args):
+        return 0
+    print(f"# {species}: {args.samples} plants drawn (seed {args.seed}), each law closed on each plant's one-wingbeat "
+          f"map at its delay and sampling phase; gain margins scanned over x{K_MIN:g}..x{K_MAX:g}")
+    print("| design | unstable | median rho | largest rho | upper gain margin: median (smallest) | "
+          "lower: median (largest) |")
+    for name, m in result.items():
+        gm = (f"x{m['gain_margin_high_median']:.2f} (x{m['gain_margin_high_min']:.2f}) | "
+              f"x{m['gain_margin_low_median']:.2f} (x{m['gain_margin_low_max']:.2f})"
+              if "gain_margin_high_median" in m else "- | -")
+        print(f"| {name} | {m['unstable']}/{m['plants']} | {m['radius_median']:.4f} | {m['radius_max']:.4f} | {gm} |")
+    print(f"wrote {table}")
     return 0
 
 
@@ -1072,6 +1113,9 @@ def make_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", default="campaign", help="output directory (default ./campaign)")
     c.add_argument("--min-success", type=float, default=None, metavar="P",
                    help="exit with status 1 if the overall success rate is below P (a fraction)")
+    c.add_argument("--linear", action="store_true",
+                   help="no runs: each law closed on each drawn plant's one-wingbeat map (spectral radius, gain "
+                        "margins; design.margins), written to DIR/linear.parquet")
     c.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     c.set_defaults(func=cmd_campaign)
 

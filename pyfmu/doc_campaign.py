@@ -183,15 +183,18 @@ def long_block() -> str:
 
 
 @lru_cache(maxsize=1)
+def linear_checks() -> tuple:
+    """Each design's law on the one-wingbeat maps of LINEAR_SAMPLES plants drawn as the campaign
+    draws them (seed LINEAR_SEED), each at its delay and sampling phase: spectral radii and gain
+    margins (``design.margins.linear_check``)."""
+    from design.margins import linear_check
+    return tuple(linear_check({name: controller(name) for name in LINEAR_DESIGNS}, doc_design.SPECIES,
+                              LINEAR_SAMPLES, LINEAR_SEED))
+
+
 def linear_radii() -> dict[str, list[float]]:
-    """{design: spectral radius of its law on each map} over the maps of LINEAR_SAMPLES plants
-    drawn as the campaign draws them (seed LINEAR_SEED), each at its delay and sampling phase."""
-    from design.campaign import draw_samples, linear_radius
-    from .polytope import sample_maps
-    from .species import load_species
-    samples = draw_samples(load_species(doc_design.SPECIES), LINEAR_SAMPLES, LINEAR_SEED, doc_design.DELAY)
-    maps = sample_maps(doc_design.SPECIES, samples)
-    return {name: [linear_radius(controller(name), m) for m in maps] for name in LINEAR_DESIGNS}
+    """{design: spectral radius of its law on each drawn plant's map}."""
+    return {name: [c.radius for c in linear_checks() if c.design == name] for name in LINEAR_DESIGNS}
 
 
 def unstable(radii) -> int:
@@ -200,22 +203,30 @@ def unstable(radii) -> int:
 
 
 def linear_block() -> str:
-    """Each design's linear loop on the maps of drawn plants: how many it leaves unstable."""
-    import numpy as np
-    radii = linear_radii()
-    rate = {n: -math.log(max(r)) / doc_design.period() for n, r in radii.items() if max(r) < 1}
+    """Each design's linear loop on the maps of drawn plants: how many it leaves unstable, and
+    its gain margins on the others."""
+    from design.margins import K_MAX, K_MIN, summary
+    checks = summary(list(linear_checks()))
     lines = [f"{LINEAR_SAMPLES} plants drawn as the campaign draws them (seed {LINEAR_SEED}), each design's law closed on "
-             "each plant's one-wingbeat map at its own delay and sampling phase (`pyfmu.polytope.sample_maps`, "
-             "`design.campaign.linear_radius`); ρ is the spectral radius per wingbeat (not the fly's loops, which "
+             "each plant's one-wingbeat map at its own delay and sampling phase (`hoverfmu campaign --linear`, "
+             "`design.margins.linear_check`); ρ is the spectral radius per wingbeat (not the fly's loops, which "
              "command the wingbeat frequency too, the period of the maps):", "",
-             "| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ |", "|---|---|---|---|---|"]
-    for name, r in radii.items():
-        r = np.asarray(r)
-        lines.append(f"| {name} | {unstable(r)}/{len(r)} | {int(np.sum(r > 0.99))} | {np.median(r):.4f} | "
-                     f"{r.max():.4f} |")
-    held = [n for n in LINEAR_DESIGNS if n in rate]
-    lines += ["", "Stable on every one of these plants: " + (", ".join(f"{n} (slowest decay {rate[n]:.2f}/s)" for n in held)
-                                                           or "none of the designs") + "."]
+             "| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ | upper gain margin: median (smallest) "
+             "| lower gain margin: median (largest) |", "|---|---|---|---|---|---|---|"]
+    for name, m in checks.items():
+        margins = (f"×{m['gain_margin_high_median']:.2f} (×{m['gain_margin_high_min']:.2f}) | "
+                   f"×{m['gain_margin_low_median']:.2f} (×{m['gain_margin_low_max']:.2f})"
+                   if "gain_margin_high_median" in m else "– | –")
+        lines.append(f"| {name} | {m['unstable']}/{m['plants']} | {m['above_0_99']} | {m['radius_median']:.4f} | "
+                     f"{m['radius_max']:.4f} | {margins} |")
+    lines += ["", "The gain margins (`design.margins`) are the factors by which every command's effect on the body may "
+              "be scaled at once before the loop of that plant goes unstable, over the plants it is stable on (scanned "
+              f"from ×{K_MIN:g} to ×{K_MAX:g}): below one, too little authority (clipped commands act less than asked); "
+              "above one, too much (the stroke-averaged torques grow faster than linearly with the commands). The "
+              "classical requirement for a flight-control loop is ×0.5 to ×2 (±6 dB)."]
+    held = [f"{n} (slowest decay {-math.log(m['radius_max']) / doc_design.period():.2f}/s)"
+            for n, m in checks.items() if m["unstable"] == 0]
+    lines += ["", "Stable on every one of these plants: " + (", ".join(held) or "none of the designs") + "."]
     return "\n".join(lines)
 
 
@@ -306,6 +317,9 @@ def values() -> dict[str, float]:
     out["linear_samples"] = LINEAR_SAMPLES
     for name, radii in linear_radii().items():
         out[f"linear_{name}_unstable"] = unstable(radii)
+    from design.margins import summary
+    for name, m in summary(list(linear_checks())).items():
+        out.update({f"linear_{name}_{k}": v for k, v in m.items() if k.startswith("gain_margin")})
     return out
 
 

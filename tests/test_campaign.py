@@ -251,3 +251,35 @@ def test_a_failing_run_on_a_worker_reaches_the_caller(prepared, species):
     finally:
         client.close()
         cluster.close()
+
+
+def test_linear_check_draws_the_campaign_s_plants_and_the_open_loop_is_unstable_on_each(
+        lqr_file, open_loop_file, tmp_path, capsys):
+    """campaign --linear: the plants are the campaign's (same seed: same delays and phases); the
+    hover is open-loop unstable (its one-wingbeat map has a multiplier outside the unit circle),
+    so the open loop (all gains zero) is unstable on every drawn plant and has no margins; the
+    summary counts what the table holds."""
+    import pandas as pd
+    status = main(["campaign", str(lqr_file), str(open_loop_file), "--linear", "--samples", "4", "--seed", "2",
+                   "--out", str(tmp_path), "--json"])
+    assert status == 0
+    report = json.loads(capsys.readouterr().out)
+    table = pd.read_parquet(tmp_path / "linear.parquet")
+    drawn = C.draw_samples(load_species("drosophila"), 4, 2, 5e-3)
+    for name in ("lqr", "open_loop"):
+        mine = table[table["design"] == name].sort_values("sample")
+        assert mine["delay_s"].tolist() == [s.delay for s in drawn]
+        assert mine["sampling_phase"].tolist() == [s.sample_phase for s in drawn]
+        summary = report["designs"][name]
+        assert summary["plants"] == 4
+        assert summary["unstable"] == int((mine["spectral_radius"] >= 1).sum())
+        stable = mine[mine["stable"]]
+        assert stable["gain_margin_low"].lt(1).all() and stable["gain_margin_high"].gt(1).all()
+    open_loop = report["designs"]["open_loop"]
+    assert open_loop["unstable"] == 4 and "gain_margin_high_median" not in open_loop
+
+
+def test_linear_check_refuses_the_options_of_the_runs(lqr_file, capsys):
+    assert main(["campaign", str(lqr_file), "--linear", "--scenarios", "pitch40", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "--linear" in err and "--scenarios" in err and "--workers" in err

@@ -366,8 +366,12 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     return ctrl
 
 
-# the CLI's defaults (docs/campaign.md): the effort and the family the campaign was measured with
-DEFAULT_RANGE_EFFORT = 30.0
+# the CLI's defaults (docs/campaign.md): the effort and the family the campaign was measured with.
+# The effort: on drawn plants the design never sees (linear check and campaign, seeds 2 and 5,
+# docs/design.md) efforts 30, 100, 300, 1000, 3000 left fewer loops unstable and recovered more
+# perturbations the higher it was (wider gain margins), at slower nominal recoveries and with
+# more pitch-torque-step tumbles; 1000 is the largest whose synthesis from cold was measured
+DEFAULT_RANGE_EFFORT = 1000.0
 # [1/s]: without a decay rate the shared gain is slow (most runs of a campaign still move faster
 # than the 0.02 m/s band at the end); at 8/s a campaign recovered several times more
 # (docs/campaign.md, measured and not recorded)

@@ -1011,7 +1011,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="robust (sampled): the delays [s] the design holds (default the species' sensing_delay range); "
                         "lqr: one gain over the maps at delay nodes 1 ms apart in [LOW, HIGH] and over the declared "
                         "parameters (--dominant, default 2; --remainder-samples, default 24; --seed, default 3; "
-                        "effort default 30, --decay-rate default 8; design.lqr_delays; several minutes)")
+                        "effort default 1000, --decay-rate default 8; design.lqr_delays; about fifteen minutes)")
     d.add_argument("--peak", nargs="*", default=None, metavar="SCENARIO",
                    help="lqr --delay-range: a peak penalty on the linear responses of the node maps to verify's "
                         "scenarios (angles beyond --angle-limit, commands beyond the kinematic limits); no names: "

@@ -139,3 +139,17 @@ def summary(checks: list[LinearCheck]) -> dict[str, dict]:
                          "gain_margin_low_median": float(np.median(low)), "gain_margin_low_max": float(low.max())}
                         if m else {})}
     return out
+
+
+def summary_table(result: dict[str, dict]) -> list[str]:
+    """The markdown table of ``summary``'s result: a row per design (docs/campaign.md's linear
+    check and ``hoverfmu campaign --linear`` print it alike)."""
+    lines = ["| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ | upper gain margin: median (smallest) "
+             "| lower gain margin: median (largest) |", "|---|---|---|---|---|---|---|"]
+    for name, m in result.items():
+        margins = (f"×{m['gain_margin_high_median']:.2f} (×{m['gain_margin_high_min']:.2f}) | "
+                   f"×{m['gain_margin_low_median']:.2f} (×{m['gain_margin_low_max']:.2f})"
+                   if "gain_margin_high_median" in m else "– | –")
+        lines.append(f"| {name} | {m['unstable']}/{m['plants']} | {m['above_0_99']} | {m['radius_median']:.4f} | "
+                     f"{m['radius_max']:.4f} | {margins} |")
+    return lines

@@ -801,7 +801,7 @@ def _linear_check(args) -> int:
     import pandas as pd
 
     from design.controller import load_controller
-    from design.margins import K_MAX, K_MIN, linear_check, summary
+    from design.margins import K_MAX, K_MIN, linear_check, summary, summary_table
     unused = [flag for flag, value in (("--scenarios", args.scenarios), ("--scheduler", args.scheduler),
                                        ("--workers", args.workers), ("--sampling-phase", args.sampling_phase),
                                        ("--delay-range", args.delay_range), ("--min-success", args.min_success))
@@ -822,13 +822,7 @@ def _linear_check(args) -> int:
         return 0
     print(f"# {species}: {args.samples} plants drawn (seed {args.seed}), each law closed on each plant's one-wingbeat "
           f"map at its delay and sampling phase; gain margins scanned over x{K_MIN:g}..x{K_MAX:g}")
-    print("| design | unstable | median rho | largest rho | upper gain margin: median (smallest) | "
-          "lower: median (largest) |")
-    for name, m in result.items():
-        gm = (f"x{m['gain_margin_high_median']:.2f} (x{m['gain_margin_high_min']:.2f}) | "
-              f"x{m['gain_margin_low_median']:.2f} (x{m['gain_margin_low_max']:.2f})"
-              if "gain_margin_high_median" in m else "- | -")
-        print(f"| {name} | {m['unstable']}/{m['plants']} | {m['radius_median']:.4f} | {m['radius_max']:.4f} | {gm} |")
+    print("\n".join(summary_table(result)))
     print(f"wrote {table}")
     return 0
 

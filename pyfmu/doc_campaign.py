@@ -205,20 +205,12 @@ def unstable(radii) -> int:
 def linear_block() -> str:
     """Each design's linear loop on the maps of drawn plants: how many it leaves unstable, and
     its gain margins on the others."""
-    from design.margins import K_MAX, K_MIN, summary
+    from design.margins import K_MAX, K_MIN, summary, summary_table
     checks = summary(list(linear_checks()))
     lines = [f"{LINEAR_SAMPLES} plants drawn as the campaign draws them (seed {LINEAR_SEED}), each design's law closed on "
              "each plant's one-wingbeat map at its own delay and sampling phase (`hoverfmu campaign --linear`, "
              "`design.margins.linear_check`); ρ is the spectral radius per wingbeat (not the fly's loops, which "
-             "command the wingbeat frequency too, the period of the maps):", "",
-             "| design | unstable (ρ ≥ 1) | ρ > 0.99 | median ρ | largest ρ | upper gain margin: median (smallest) "
-             "| lower gain margin: median (largest) |", "|---|---|---|---|---|---|---|"]
-    for name, m in checks.items():
-        margins = (f"×{m['gain_margin_high_median']:.2f} (×{m['gain_margin_high_min']:.2f}) | "
-                   f"×{m['gain_margin_low_median']:.2f} (×{m['gain_margin_low_max']:.2f})"
-                   if "gain_margin_high_median" in m else "– | –")
-        lines.append(f"| {name} | {m['unstable']}/{m['plants']} | {m['above_0_99']} | {m['radius_median']:.4f} | "
-                     f"{m['radius_max']:.4f} | {margins} |")
+             "command the wingbeat frequency too, the period of the maps):", "", *summary_table(checks)]
     lines += ["", "The gain margins (`design.margins`) are the factors by which every command's effect on the body may "
               "be scaled at once before the loop of that plant goes unstable, over the plants it is stable on (scanned "
               f"from ×{K_MIN:g} to ×{K_MAX:g}): below one, too little authority (clipped commands act less than asked); "

@@ -827,6 +827,42 @@ def _linear_check(args) -> int:
     return 0
 
 
+def cmd_certify(args) -> int:
+    """Each file's law: the decay rate proved on the convex hull of the robust design's family of
+    maps and at each of its remainder plants (design.hull); exit 1 if one is not proved stable."""
+    from design.controller import load_controller
+    from design.hull import HullError, on_family, robust_family
+    species = args.species or json.loads(Path(args.controller[0]).read_text()).get("species", "drosophila")
+    controllers = {Path(p).stem: load_controller(p) for p in args.controller}
+    family = robust_family(species)
+    results = {}
+    for name, c in controllers.items():
+        try:
+            results[name] = on_family(c, family).to_dict()
+        except HullError as exc:
+            raise ValueError(f"certify {name}: {exc}") from None
+    out = {"species": species, "vertices": [v.label for v in family.vertices],
+           "remainder_plants": len(family.remainder), "designs": results}
+    if not _dump(out, args):
+        print(f"# {species}: the robust design's family, {len(family.vertices)} vertex maps "
+              f"({'; '.join(v.label for v in family.vertices)}) and {len(family.remainder)} remainder plants")
+        print("# PROVED: the decay rate of the linear sampled loop on the vertices' convex hull (a Lyapunov function "
+              "per plant of the hull) and, each alone, at every remainder plant; not the commands' ranges, "
+              "not large perturbations (campaign)")
+        print(f"  {'design':<16} {'proved [1/s]':>12} {'hull':>8} {'vertices':>9} {'remainder':>10}  slowest remainder plant")
+
+        def rate(x):
+            return "none" if x is None else f"{x:.3g}"
+        for name, r in results.items():
+            print(f"  {name:<16} {rate(r['decay_rate']):>12} {rate(r['hull_decay_rate']):>8} "
+                  f"{rate(r['vertex_decay_rate']):>9} {rate(r['remainder_decay_rate']):>10}  {r['slowest_remainder'] or ''}")
+    unproved = [n for n, r in results.items() if r["decay_rate"] is None]
+    if unproved:
+        print(f"hoverfmu certify: not proved stable on the family: {', '.join(unproved)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_fly(args) -> int:
     from design.fly import save_fly_controller
     path = save_fly_controller(args.out, args.species, progress=lambda m: print(f"# {m}"))
@@ -1113,6 +1149,14 @@ def make_parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     c.set_defaults(func=cmd_campaign)
 
+    ce = sub.add_parser("certify", help="the decay rate each law is proved to hold on the robust design's family of "
+                                        "one-wingbeat maps: the convex hull of its vertices and each remainder plant "
+                                        "(design.hull; minutes)")
+    ce.add_argument("controller", nargs="+", help="controller JSON (a discrete law: design --model sampled)")
+    ce.add_argument("--species", default=None, help="species (default: the controller file's)")
+    ce.add_argument("--json", action="store_true", help="print the result as JSON")
+    ce.set_defaults(func=cmd_certify)
+
     fl = sub.add_parser("fly", help="the fly's own PI attitude loops (Beatus 2015 roll, Whitehead 2015 pitch, "
                                     "Ristroph 2010 yaw) as a controller file, gains fitted on the FMU")
     fl.add_argument("--species", default="drosophila")
@@ -1158,7 +1202,7 @@ def _help_of(sub, name) -> str:
 
 
 # commands that print only at the end: show their elapsed time while they run
-QUIET_COMMANDS = ("design", "trim", "derivatives", "linearize", "modes", "floquet", "fct", "sensitivity", "unsteady",
+QUIET_COMMANDS = ("design", "certify", "trim", "derivatives", "linearize", "modes", "floquet", "fct", "sensitivity", "unsteady",
                   "sampled")
 
 

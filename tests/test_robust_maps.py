@@ -374,3 +374,89 @@ def test_the_design_holds_the_nominal_plant_at_other_sampling_phases(controller,
         for delay in DELAYS:
             A, _ = closed_loop(controller, vertex_plant({}, delay, phase))
             assert np.max(np.abs(np.linalg.eigvals(A))) < cert["required_radius"], (phase, delay)
+
+
+# -- design.hull: the decay rate proved for a given law on the family's hull --------------------
+
+def test_the_padded_closed_loop_has_the_independent_closed_loops_spectrum(family, controller):
+    """design.hull's closed loop (the law's linear form on the padded map) and the closed loop
+    assembled here in SI (closed_loop) and by the campaign (design.scaled's delayed layout) are
+    three assemblies of one loop: the same spectral radius at every vertex and remainder plant."""
+    from design.campaign import linear_radius
+    from design.hull import padded_closed_loop
+    from design.lqr import bryson_weights
+    xs, vs = bryson_weights(family.nominal.plant.states, VIRTUAL)
+    for p in [*(v.plant for v in family.vertices), *(r.plant for r in family.remainder)]:
+        mine = np.max(np.abs(np.linalg.eigvals(padded_closed_loop(controller, p, 2, xs, vs))))
+        here = np.max(np.abs(np.linalg.eigvals(closed_loop(controller, p)[0])))
+        assert mine == pytest.approx(here, rel=1e-9) == pytest.approx(linear_radius(controller, p), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def robust_hull(family, controller):
+    from design.hull import on_family
+    return on_family(controller, family)
+
+
+def test_the_hull_analysis_proves_at_least_the_robust_designs_own_rate(controller, robust_hull):
+    """The robust design's LMIs hold at RATE on these vertices with the gain it found; design.hull,
+    given only the delivered file's law, must find Lyapunov functions at that rate too (up to its
+    bisection's tolerance), and cannot prove more than the slowest vertex's own radius allows."""
+    from design.hull import RATE_TOLERANCE
+    h = robust_hull
+    assert h.hull_decay_rate >= RATE - RATE_TOLERANCE * h.vertex_decay_rate
+    assert h.hull_decay_rate <= h.vertex_decay_rate and h.lmi_min_eigenvalue > 0
+    assert h.decay_rate == min(h.hull_decay_rate, h.remainder_decay_rate)
+    assert h.remainder_decay_rate >= -math.log(controller.certificate["remainder_max_spectral_radius"]) / \
+        controller.sample_time * (1 - 1e-9)
+
+
+def test_one_vertex_alone_is_proved_at_its_own_spectral_radius(family, controller):
+    """A hull of one map is that map: Lyapunov's theorem proves any rate below its radius's, so the
+    bisection must end within its tolerance of the radius (campaign's linear_radius) and not above."""
+    from design.campaign import linear_radius
+    from design.hull import RATE_TOLERANCE, hull_decay_rate
+    p = family.vertices[-1].plant
+    own = -math.log(linear_radius(controller, p)) / p.sample_time
+    h = hull_decay_rate(controller, [p])
+    assert own * (1 - RATE_TOLERANCE) - 1e-9 <= h.hull_decay_rate <= own * (1 + 1e-9)
+
+
+
+def test_cli_certify_proves_the_file_and_refuses_the_open_loop(monkeypatch, capsys, tmp_path, family, controller,
+                                                                robust_hull):
+    """`hoverfmu certify FILE ...` on the robust design's family (a stand-in returning the small
+    family above): the delivered file read back from JSON gives the analysis above (exit 0; the
+    JSON says so; the LMIs are not solved a second time: the file's law is checked equal to the
+    fixture's first); the same file with every gain zeroed is the open loop, which the unstable
+    hover makes unstable at every vertex: exit 1, named."""
+    import dataclasses
+    import json
+
+    import design.hull
+    from design.controller import dumps
+    from design.hull import RATE_TOLERANCE
+    from pyfmu.cli import main
+    real = design.hull.on_family
+
+    def on_family(c, fam):
+        assert fam is family
+        if np.array_equal(c.K, controller.K):
+            return robust_hull
+        return real(c, fam)
+    monkeypatch.setattr(design.hull, "robust_family", lambda species: family)
+    monkeypatch.setattr(design.hull, "on_family", on_family)
+    good = tmp_path / "robust.json"
+    good.write_text(dumps(controller.to_dict()))
+    assert main(["certify", str(good), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    r = out["designs"]["robust"]
+    assert out["vertices"] == [v.label for v in family.vertices] and r["vertices"] == len(family.vertices)
+    assert r["hull_decay_rate"] >= RATE - RATE_TOLERANCE * r["vertex_decay_rate"]
+    assert r["decay_rate"] == min(r["hull_decay_rate"], r["remainder_decay_rate"])
+    open_loop = tmp_path / "open_loop.json"
+    open_loop.write_text(dumps(dataclasses.replace(controller, K=np.zeros_like(controller.K)).to_dict()))
+    assert main(["certify", str(open_loop)]) == 1
+    captured = capsys.readouterr()
+    assert "# PROVED" in captured.out and "open_loop" in captured.out
+    assert "not proved stable on the family: open_loop" in captured.err

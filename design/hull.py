@@ -93,8 +93,17 @@ def padded_closed_loop(controller, plant, L: int, x_scale, v_scale) -> np.ndarra
     """The closed loop xi[k+1] = A xi[k] of the controller's law on the plant's map padded to L
     whole periods of delay (module docstring), xi = (z scaled, w in SI).  The plant imposes its
     own delay (as the campaign's plant does); the controller's internal model is its own."""
-    if tuple(controller.inputs) != tuple(plant.inputs) or tuple(controller.virtual) != VIRTUAL:
-        raise HullError("hull: the controller's inputs or virtual controls differ from the plant's")
+    if tuple(controller.inputs) != tuple(plant.inputs):
+        extra = [i for i in controller.inputs if i not in plant.inputs]
+        missing = [i for i in plant.inputs if i not in controller.inputs]
+        raise HullError("hull: the controller's inputs are not the maps' ("
+                        + "; ".join([*([f"it also commands {', '.join(extra)}"] if extra else []),
+                                     *([f"it does not command {', '.join(missing)}"] if missing else [])]
+                                    or ["another order"])
+                        + "): the maps are those of the flapping hover, a law made with --model sampled fits them")
+    if tuple(controller.virtual) != VIRTUAL:
+        raise HullError(f"hull: the controller's virtual controls {', '.join(controller.virtual)} are not "
+                        f"{', '.join(VIRTUAL)}")
     unknown = [s for s in controller.states if s not in plant.states]
     if unknown:
         raise HullError(f"hull: the controller measures {', '.join(unknown)}, not states of the map")

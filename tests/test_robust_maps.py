@@ -460,3 +460,15 @@ def test_cli_certify_proves_the_file_and_refuses_the_open_loop(monkeypatch, caps
     captured = capsys.readouterr()
     assert "# PROVED" in captured.out and "open_loop" in captured.out
     assert "not proved stable on the family: open_loop" in captured.err
+
+
+def test_certify_refuses_a_law_for_other_inputs_naming_them(family, controller):
+    """A law made on the averaged model also commands the frequency, which the maps hold at trim:
+    refused with a HullError naming the input and what fits (no silent reordering)."""
+    import copy
+
+    from design.hull import HullError, hull_decay_rate
+    c = copy.copy(controller)
+    c.inputs = ("frequency", *controller.inputs)
+    with pytest.raises(HullError, match="it also commands frequency.*--model sampled"):
+        hull_decay_rate(c, [family.vertices[0].plant])

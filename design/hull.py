@@ -134,8 +134,8 @@ def _internal_scaling(A, nz: int) -> np.ndarray:
 
 class _HullLMI:
     """The extended LMIs of one block at every vertex at one radius rho, maximizing their margin t
-    (cvxpy; built again for each rho: a cvxpy Parameter for rho makes the compiled problem's
-    parameter tensor take gigabytes at 49 states)."""
+    (cvxpy; built again for each rho, a problem of constants).  At 49 states and six vertices
+    one solve takes over 20 minutes and about 10 GB on this machine (docs/design.md, "Cost")."""
 
     def __init__(self, loops):
         self.loops = loops

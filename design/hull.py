@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 
-from .lmitools import CLARABEL_1E7, decoupled_blocks, solve, sym
+from .lmitools import CLARABEL_1E7, decoupled_blocks, solve, spectral_radius, sym
 from .lqr import bryson_weights
 from .mixer import VIRTUAL
 from .robust_maps import BLOCK_TOLERANCE, padded_model
@@ -85,10 +85,6 @@ def _rate(radius: float, T: float) -> float:
     return math.inf if radius <= 0 else -math.log(radius) / T
 
 
-def _radius(A) -> float:
-    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
-
-
 def padded_closed_loop(controller, plant, L: int, x_scale, v_scale) -> np.ndarray:
     """The closed loop xi[k+1] = A xi[k] of the controller's law on the plant's map padded to L
     whole periods of delay (module docstring), xi = (z scaled, w in SI).  The plant imposes its
@@ -122,7 +118,7 @@ def _internal_scaling(A, nz: int) -> np.ndarray:
     conditioning: the LMIs' feasibility does not change under a similarity."""
     N = A.shape[0]
     d = np.ones(N)
-    if N == nz or _radius(A) >= 1:
+    if N == nz or spectral_radius(A) >= 1:
         return d
     Q = np.zeros((N, N))
     Q[:nz, :nz] = np.eye(nz)
@@ -134,8 +130,9 @@ def _internal_scaling(A, nz: int) -> np.ndarray:
 
 class _HullLMI:
     """The extended LMIs of one block at every vertex at one radius rho, maximizing their margin t
-    (cvxpy; built again for each rho, a problem of constants).  At 49 states and six vertices
-    one solve takes over 20 minutes and about 10 GB on this machine (docs/design.md, "Cost")."""
+    (cvxpy; built again for each rho, a problem of constants).  At 49 states (a law mixing the
+    lateral and longitudinal blocks) and six vertices one solve takes over 20 minutes and about
+    10 GB on this machine (docs/design.md, "Cost")."""
 
     def __init__(self, loops):
         self.loops = loops
@@ -167,24 +164,27 @@ def lmi_min_eigenvalue(A, X, S, rho) -> float:
     return float(np.linalg.eigvalsh(sym(np.block([[rho * X, M], [M.T, rho * (S + S.T - X)]]))).min())
 
 
-def hull_rate_of_loops(loops, T: float, solver=None, blocks=None) -> tuple[float | None, float | None, int]:
+def hull_rate_of_loops(loops, T: float, solver=None, blocks=None) -> tuple[float | None, float | None, int, list]:
     """(rate [1/s] on the convex hull of the closed loops, the LMIs' least eigenvalue there on the
-    full loops, solves): bisection per block (``blocks``: lists of state indices; default the
-    decoupled ones of sum |A_j|) between rate 0 and the slowest loop's own rate.  (None, None, n)
-    when the LMIs do not hold even at rate 0 (the hull is not proved stable)."""
+    full loops, solves, the blocks' sizes): bisection per block (``blocks``: lists of state
+    indices; default the decoupled ones of sum |A_j|) between rate 0 and the slowest loop's own
+    rate; the sizes are those of the blocks the result rests on (one, after the fallback).
+    (None, None, n, sizes) when the LMIs do not hold even at rate 0 (the hull is not proved
+    stable)."""
     loops = [np.asarray(A, float) for A in loops]
     N = loops[0].shape[0]
     if blocks is None:
         found = decoupled_blocks(sum(np.abs(A) for A in loops), np.zeros((N, 0)), tolerance=BLOCK_TOLERANCE)
         blocks = [list(b.states) for b in found]
-    top = min(_rate(_radius(A), T) for A in loops)
+    sizes = [len(s) for s in blocks]
+    top = min(_rate(spectral_radius(A), T) for A in loops)
     if not top > 0:                          # a vertex is itself unstable: no hull around it is stable
-        return None, None, 0
+        return None, None, 0, sizes
     solves, rates, sol = 0, [], []
     for s in blocks:
         lmi = _HullLMI([A[np.ix_(s, s)] for A in loops])
         # no block need be proved faster than the slowest loop decays as a whole
-        hi = min(_rate(max(_radius(A[np.ix_(s, s)]) for A in loops), T), top, 1e6)
+        hi = min(_rate(max(spectral_radius(A[np.ix_(s, s)]) for A in loops), T), top, 1e6)
         lo, best = 0.0, None
         while hi - lo > RATE_TOLERANCE * min(top, hi):
             mid = 0.5 * (lo + hi)
@@ -196,7 +196,7 @@ def hull_rate_of_loops(loops, T: float, solver=None, blocks=None) -> tuple[float
         if best is None:                     # nothing above the tolerance: stability at least?
             solves += 1
             if not lmi.holds(1.0, solver):
-                return None, None, solves
+                return None, None, solves, sizes
             best = lmi.values()
         rates.append(lo)
         sol.append(best)
@@ -211,11 +211,11 @@ def hull_rate_of_loops(loops, T: float, solver=None, blocks=None) -> tuple[float
             Xf[j][np.ix_(s, s)] = X
     least = min(lmi_min_eigenvalue(A, X, Sf, rho) for A, X in zip(loops, Xf))
     if least <= 0 and len(blocks) > 1:       # the blocks' coupling breaks it: the full loops as one block
-        r, least, n = hull_rate_of_loops(loops, T, solver, blocks=[list(range(N))])
-        return r, least, solves + n
+        r, least, n, sizes = hull_rate_of_loops(loops, T, solver, blocks=[list(range(N))])
+        return r, least, solves + n, sizes
     if least <= 0:
-        return None, least, solves
-    return rate, least, solves
+        return None, least, solves, sizes
+    return rate, least, solves, sizes
 
 
 def hull_decay_rate(controller, vertices, remainder=(), *, remainder_labels=None, solver=None,
@@ -242,17 +242,15 @@ def hull_decay_rate(controller, vertices, remainder=(), *, remainder_labels=None
     nz = loops[0].shape[0] - controller.linear_form()[0].shape[0]
     d = _internal_scaling(loops[0], nz)
     loops = [A * d[None, :] / d[:, None] for A in loops]       # D^-1 A D
-    vertex_rate = min(_rate(_radius(A), T) for A in loops)
-    hull, least, solves = hull_rate_of_loops(loops, T, solver)
-    rem_rates = [_rate(_radius(padded_closed_loop(controller, p, L, x_scale, v_scale)), T) for p in rem]
+    vertex_rate = min(_rate(spectral_radius(A), T) for A in loops)
+    hull, least, solves, sizes = hull_rate_of_loops(loops, T, solver)
+    rem_rates = [_rate(spectral_radius(padded_closed_loop(controller, p, L, x_scale, v_scale)), T) for p in rem]
     slowest = int(np.argmin(rem_rates)) if rem_rates else None
     rem_rate = rem_rates[slowest] if rem_rates else None
     if hull is None or (rem_rate is not None and not rem_rate > 0):
         total = None
     else:
         total = min(hull, rem_rate) if rem_rate is not None else hull
-    sizes = [len(b.states) for b in decoupled_blocks(sum(np.abs(A) for A in loops),
-                                                     np.zeros((loops[0].shape[0], 0)), tolerance=BLOCK_TOLERANCE)]
     return HullCertificate(decay_rate=total, hull_decay_rate=hull, vertex_decay_rate=vertex_rate,
                            remainder_decay_rate=rem_rate, slowest_remainder=names[slowest] if rem_rates else None,
                            vertices=len(vertices), remainder=len(rem), sample_time=T, lmi_min_eigenvalue=least,

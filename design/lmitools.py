@@ -44,6 +44,11 @@ class Block:
         return "(" + ", ".join(state_names[i] for i in self.states if i < n) + ")"
 
 
+def spectral_radius(A) -> float:
+    """max |eig A| (0 for an empty matrix)."""
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if np.size(A) else 0.0
+
+
 def decoupled_blocks(F, G, Gw=None, tolerance: float = COUPLING_TOLERANCE) -> list[Block]:
     """The connected components of z[k+1] = F z + G v + Gw w, an entry counting as a link when
     it exceeds tolerance times the largest entry of its matrix.  Components without a state

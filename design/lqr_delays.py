@@ -23,7 +23,9 @@ started from a single-delay LQR (``design.lqr``, at the internal delay) with the
 until it stabilizes every node (else, or from a warm start, the nodes the start leaves unstable
 are discounted, gamma_i A_i with gamma_i < 1, and the discounts raised step by step to one);
 the cost is infinite where any discounted closed loop is unstable, so every iterate stabilizes
-every (discounted) node.
+every (discounted) node.  The gain is kept on the maps' blocks (``gain_mask``): each virtual
+input reads only the states of its own decoupled block, for the symmetric fly the longitudinal
+or the lateral one, so that the law is left-right symmetric as the plant is.
 
 A peak penalty (``peak_scenarios``), optional: the LQR cost weighs small initial deviations and
 says nothing of how far a large disturbance throws the body or whether the commands it asks fit
@@ -56,9 +58,11 @@ from scipy.optimize import minimize
 from pyfmu import polytope
 
 from .controller import StateFeedback
+from .lmitools import decoupled_blocks, spectral_radius
 from .lqr import DEFAULT_EFFORT, DEFAULT_INTEGRAL_TIME, DesignError, bryson_weights, lqr
 from .mixer import VIRTUAL, limits_of
 from .plant import DiscretePlant
+from .robust_maps import BLOCK_TOLERANCE
 from .scaled import scaled_model, to_state_feedback, with_integrators
 
 START_EFFORTS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)   # the starting LQR's effort, tried in turn
@@ -101,8 +105,38 @@ class PeakScenario:
 ANGLES = ("phi", "theta", "psi")
 
 
-def _radius(A) -> float:
-    return float(np.max(np.abs(np.linalg.eigvals(A))))
+def gain_mask(loops, m: int) -> np.ndarray:
+    """(m x len(y)) 1 where the gain may be nonzero: the virtual input and the quantity read
+    (y = C xi) in one decoupled block of the open loops (F, G, C, .) taken together, 0 elsewhere.
+    On the maps of a left-right symmetric body the blocks are the longitudinal and the lateral
+    ones, exactly (their coupling entries are zero); a gain kept on them treats a roll to the left
+    as the mirror image of a roll to the right.  Without the mask the descent breaks that symmetry
+    (the symmetric gain is a saddle of the summed cost: the roundoff in the coupling entries grows
+    over the iterations), and the coupled closed loop is one block too large for ``design.hull``."""
+    ny = loops[0][2].shape[0]
+    mask = np.zeros((m, ny))
+    for F, G, C, _ in loops:
+        reads = np.argmax(np.abs(C), axis=1)                # the xi index each entry of y reads
+        for b in decoupled_blocks(F, G, tolerance=BLOCK_TOLERANCE):
+            rows = np.asarray(b.inputs, int)
+            cols = np.nonzero(np.isin(reads, b.states))[0]
+            mask[np.ix_(rows, cols)] = 1.0
+    return mask
+
+
+def gain_blocks(mask: np.ndarray, states) -> list[dict]:
+    """The gain's blocks (``gain_mask``) for the file's certificate: the virtual inputs of each,
+    the body states it reads and how many of the controller's internal states."""
+    n, out, seen = len(states), [], set()
+    for r in range(mask.shape[0]):
+        rows = tuple(np.nonzero((mask == mask[r]).all(axis=1))[0])
+        if rows in seen or not mask[r].any():
+            continue
+        seen.add(rows)
+        cols = np.nonzero(mask[r])[0]
+        out.append({"virtual_inputs": [VIRTUAL[i] for i in rows], "states": [states[j] for j in cols if j < n],
+                    "internal_states": int(np.sum(cols >= n))})
+    return out
 
 
 def loop_peak_penalty(K, F, G, C, X0, E, angle_idx, angle_gain, Mv, margin_hi, margin_lo, gradient=True):
@@ -193,6 +227,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     loops = [loop(p) for p in plants]
     checks = [loop(p) for p in check]
     R = effort * np.eye(m)
+    mask = gain_mask(loops, m)
 
     # the peak penalty's data per node map: initial states X0 (Nxi x S) and the disturbance
     # entering each period E (horizon x Nxi x S), scaled
@@ -228,7 +263,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         return F - G @ K @ C
 
     def worst(K, which):
-        return max(_radius(closed(K, F, G, C)) for F, G, C, _ in which)
+        return max(spectral_radius(closed(K, F, G, C)) for F, G, C, _ in which)
 
     def cost(k, gamma=1.0):
         """The summed cost of the discounted loops gamma_i A_i (gamma_i > 1: a decay rate asked,
@@ -240,7 +275,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         for (F, G, C, Q), gamma in zip(loops, gammas):
             A = closed(K, F, G, C)
             Ad = gamma * A
-            if _radius(Ad) >= 1.0:
+            if spectral_radius(Ad) >= 1.0:
                 return OUTSIDE, np.zeros(k.size)
             Sigma0 = np.zeros(A.shape)
             Sigma0[:n, :n] = np.eye(n)
@@ -252,14 +287,14 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
             P, dK, _ = peak_penalty(K, F, G, C, X0, E)
             J += peak_weight * P
             grad += peak_weight * dK
-        return J, grad.ravel()
+        return J, (grad * mask).ravel()     # the descent stays on the maps' block structure
 
     start = None
     if start_gain is not None:
         if tuple(start_gain.states) != states or start_gain.K.shape != (m, n + nw):
             raise DesignError(f"lqr over delays: the start gain has {start_gain.K.shape[1] - n} internal states and "
                               f"states {', '.join(start_gain.states)}; this design has {nw}, {', '.join(states)}")
-        K0 = np.diag(1 / v_scale) @ start_gain.K @ np.diag(np.concatenate([x_scale, sm0.w_scale]))
+        K0 = mask * (np.diag(1 / v_scale) @ start_gain.K @ np.diag(np.concatenate([x_scale, sm0.w_scale])))
         if not np.all(np.isfinite(K0)):
             raise DesignError("lqr over delays: the start gain is not finite")
         start = ("warm start", K0)
@@ -271,7 +306,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         for e in START_EFFORTS:
             c0 = lqr(internal, T, delay=internal.delay, effort=e, integral=integral, integral_time=integral_time,
                      tolerance=tol, ranges=ranges)
-            K0 = np.diag(1 / v_scale) @ c0.K @ np.diag(np.concatenate([x_scale, sm0.w_scale]))
+            K0 = mask * (np.diag(1 / v_scale) @ c0.K @ np.diag(np.concatenate([x_scale, sm0.w_scale])))
             candidates.append((worst(K0, loops), e, K0))
             if candidates[-1][0] < 1.0:
                 start = (e, K0)
@@ -284,7 +319,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
             raise DesignError("lqr over delays: no finite single-delay LQR to start from")
         start = (e, K0)
     # the discount of each node: 1, or below one where the start is unstable (STABLE_MARGIN inside)
-    radii0 = np.array([_radius(closed(start[1], F, G, C)) for F, G, C, _ in loops])
+    radii0 = np.array([spectral_radius(closed(start[1], F, G, C)) for F, G, C, _ in loops])
     gamma0 = np.where(radii0 < 1.0, 1.0, STABLE_MARGIN / radii0)
     J0, _ = cost(start[1].ravel(), gamma0)
     # BFGS, restarted while it gains: its line search stops at the cliff of the stabilizing set's
@@ -308,18 +343,18 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
     target, gamma, raised = math.exp(decay_rate * T), gamma0, 0
     while np.any(gamma < target):
         if raised == DISCOUNT_STEPS:
-            radii_now = np.array([_radius(closed(k.reshape(m, n + nw), F, G, C)) for F, G, C, _ in loops])
+            radii_now = np.array([spectral_radius(closed(k.reshape(m, n + nw), F, G, C)) for F, G, C, _ in loops])
             raise DesignError(f"lqr over delays: the decay rate {decay_rate:g}/s is not reached over the maps "
                               f"(worst spectral radius {radii_now.max():.4f} after {raised} steps, "
                               f"asked below {1 / target:.4f})")
-        radii_now = np.array([_radius(closed(k.reshape(m, n + nw), F, G, C)) for F, G, C, _ in loops])
+        radii_now = np.array([spectral_radius(closed(k.reshape(m, n + nw), F, G, C)) for F, G, C, _ in loops])
         gamma = np.minimum(target, 0.5 * (gamma + 1.0 / radii_now))
         k, _, s_, r_ = descend(k, cost(k, gamma)[0], gamma, iterations)
         steps, rounds, raised = steps + s_, rounds + r_, raised + 1
     J = cost(k)[0]
     K_s = k.reshape(m, n + nw)
-    radii = [_radius(closed(K_s, F, G, C)) for F, G, C, _ in loops]
-    check_radii = [_radius(closed(K_s, F, G, C)) for F, G, C, _ in checks]
+    radii = [spectral_radius(closed(K_s, F, G, C)) for F, G, C, _ in loops]
+    check_radii = [spectral_radius(closed(K_s, F, G, C)) for F, G, C, _ in checks]
     if max(radii) >= math.exp(-decay_rate * T) * (1 + 1e-12) or max(radii + check_radii) >= 1.0:
         raise DesignError(f"lqr over delays: certificate fails (spectral radius {max(radii):.4f} at the nodes, "
                           f"{max(check_radii, default=0.0):.4f} at the checks)")
@@ -350,6 +385,7 @@ def delay_range_lqr(plants, *, internal: DiscretePlant, check=(), effort: float 
         "required_radius_at_nodes": math.exp(-decay_rate * T), "effort": effort,
         "integral_states": list(integral), "integral_time": integral_time if integral else None,
         "input_time_constant": internal.input_time_constant,
+        "gain_blocks": gain_blocks(mask, states),
         "slowest_decay_rate": -math.log(max(radii + check_radii)) / T,
         **({"maps": info} if info else {}),
         **({"peak_penalty": peak_record} if peak_record else {}),

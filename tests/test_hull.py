@@ -22,7 +22,7 @@ def _sampled_rate(loops, points=201):
 def test_commuting_diagonal_loops_are_proved_at_the_slowest_entry():
     """diag(0.9, 0.5) and diag(0.5, 0.8): every convex combination is diagonal with entries at most
     0.9, V = |x|^2 falls by 0.9^2, and 0.9 is an endpoint's radius: the hull's rate is -ln 0.9."""
-    rate, least, _ = hull_rate_of_loops([np.diag([0.9, 0.5]), np.diag([0.5, 0.8])], T)
+    rate, least, _, _ = hull_rate_of_loops([np.diag([0.9, 0.5]), np.diag([0.5, 0.8])], T)
     exact = -math.log(0.9)
     assert exact * (1 - RATE_TOLERANCE) <= rate <= exact and least > 0
 
@@ -32,7 +32,7 @@ def test_a_hull_with_an_unstable_midpoint_is_not_proved():
     has 1.5: no Lyapunov function of any kind holds on that hull, and none is claimed."""
     loops = [np.array([[0.5, 2.0], [0.0, 0.5]]), np.array([[0.5, 0.0], [2.0, 0.5]])]
     assert _sampled_rate(loops) < 0
-    rate, _, _ = hull_rate_of_loops(loops, T)
+    rate, _, _, _ = hull_rate_of_loops(loops, T)
     assert rate is None
 
 
@@ -41,7 +41,7 @@ def test_contractions_are_proved_at_their_norm_and_never_beyond_a_sampled_combin
     so V = |x|^2 proves -ln 0.7 on the hull; and no combination may decay slower than proved."""
     rng = np.random.default_rng(3)
     loops = [0.7 * np.linalg.qr(rng.standard_normal((4, 4)))[0] for _ in range(2)]
-    rate, _, _ = hull_rate_of_loops(loops, T)
+    rate, _, _, _ = hull_rate_of_loops(loops, T)
     assert rate >= -math.log(0.7) * (1 - RATE_TOLERANCE)
     assert rate <= _sampled_rate(loops) + 1e-9
 
@@ -56,7 +56,7 @@ def test_a_proved_rate_is_below_every_sampled_combination_of_random_loops():
         for _ in range(2):
             A = rng.standard_normal((5, 5))
             loops.append(0.8 * A / max(abs(np.linalg.eigvals(A))))
-        rate, least, _ = hull_rate_of_loops(loops, T)
+        rate, least, _, _ = hull_rate_of_loops(loops, T)
         if rate is not None:
             proved += 1
             assert least > 0 and rate <= _sampled_rate(loops) + 1e-9
@@ -68,12 +68,12 @@ def test_decoupled_blocks_are_proved_apart_at_the_slower_one():
     a = [np.diag([0.9, 0.5]), np.diag([0.5, 0.8])]
     b = [np.array([[0.6, 0.1], [0.0, 0.6]]), np.array([[0.6, 0.0], [0.1, 0.6]])]
     loops = [np.block([[x, np.zeros((2, 2))], [np.zeros((2, 2)), y]]) for x, y in zip(a, b)]
-    rate, least, _ = hull_rate_of_loops(loops, T)
+    rate, least, _, _ = hull_rate_of_loops(loops, T)
     assert -math.log(0.9) * (1 - RATE_TOLERANCE) <= rate <= -math.log(0.9) and least > 0
 
 
 def test_an_unstable_vertex_is_reported_without_a_solve():
-    rate, least, solves = hull_rate_of_loops([np.diag([1.1, 0.5]), np.diag([0.5, 0.5])], T)
+    rate, least, solves, _ = hull_rate_of_loops([np.diag([1.1, 0.5]), np.diag([0.5, 0.5])], T)
     assert rate is None and solves == 0
 
 

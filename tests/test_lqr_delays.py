@@ -85,6 +85,42 @@ def test_long_delay_on_the_fmu(fmu, over_delays, maps):
     assert not runs["single"].recovery.recovered
 
 
+LATERAL = ("y", "v", "phi", "psi", "p", "r")
+
+
+def test_the_gain_keeps_the_maps_blocks(over_delays):
+    """The maps of the symmetric fly decouple exactly into the longitudinal and the lateral block;
+    the gain reads no state of the other block (in SI, from the file's matrices)."""
+    n = len(over_delays.states)
+    lateral_inputs = [i for i, v in enumerate(over_delays.virtual) if v.startswith("differential")]
+    lateral = [over_delays.states.index(s) for s in LATERAL]
+    longitudinal = [j for j in range(n) if j not in lateral]
+    K = over_delays.K[:, :n]
+    others = [i for i in range(len(over_delays.virtual)) if i not in lateral_inputs]
+    assert np.all(K[np.ix_(lateral_inputs, longitudinal)] == 0)
+    assert np.all(K[np.ix_(others, lateral)] == 0)
+    assert np.abs(K[np.ix_(lateral_inputs, lateral)]).max() > 0 and np.abs(K[np.ix_(others, longitudinal)]).max() > 0
+    blocks = over_delays.certificate["gain_blocks"]
+    assert sorted(sorted(b["states"]) for b in blocks) == sorted([sorted(LATERAL), sorted(
+        s for s in over_delays.states if s not in LATERAL)])
+
+
+def test_a_roll_to_the_left_mirrors_a_roll_to_the_right_on_the_fmu(fmu, over_delays):
+    """The FMU is left-right symmetric: from roll +20 deg and -20 deg the lateral states of the
+    closed loop are opposite and the longitudinal ones equal, at every sample (a law that mixed
+    the blocks would heave one way for a roll to the left and the other for one to the right)."""
+    runs = [simulate_closed_loop(over_delays, fmu, controller_reference(over_delays), {"phi": sign * math.radians(20)},
+                                 wingbeats=30, name="roll20") for sign in (1, -1)]
+    for s, a in runs[0].states.items():
+        b = runs[1].states[s]
+        scale = max(np.abs(a).max(), 1e-12)
+        if s in LATERAL:
+            assert np.abs(a + b).max() <= 1e-9 * scale, s
+        else:
+            assert np.abs(a - b).max() <= 1e-9 * scale, s
+    assert runs[0].recovery.recovered
+
+
 def test_a_decay_rate_asked_is_held_at_every_node(maps, over_delays):
     """decay_rate: every node's spectral radius below exp(-rate T) (the file's law closed on
     each map), where the design without it is slower than that at its worst node."""

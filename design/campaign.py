@@ -10,7 +10,8 @@ A run counts as recovered only by ``design.recovery.assess`` (the project's one 
 
 All samples are drawn up front from ``numpy.random.SeedSequence(seed)`` (one child sequence per
 sample, in sample order), so the table depends on the seed alone, not on the number of workers
-or on the order in which Dask runs the batches.
+or on the order in which Dask runs the batches; a run's sensor noise is seeded by its sample and
+its scenario's place in ``all_scenarios()``, not by the scenarios asked for.
 
     result = run_campaign("lqr.json", samples=50, seed=1)       # a local Dask cluster
     result.table            # pandas DataFrame, one row per (sample, scenario)
@@ -288,7 +289,9 @@ def _time_at_limits(run, inputs, T: float) -> float:
 
 def run_one(ctx: Context, controller, fmu: Path, sample: PlantSample, scenario: Scenario, reference: dict,
             scenario_index: int) -> dict:
-    """One closed-loop run of one sample in one scenario: a row of the table."""
+    """One closed-loop run of one sample in one scenario: a row of the table.  scenario_index:
+    the scenario's place in ``all_scenarios()``, which seeds the run's sensor noise with the
+    sample's (so a run is the same whichever other scenarios the campaign flies)."""
     from fmpy.fmi1 import FMICallException
     from pyfmu.simulate import SimulationError
     from .recovery import assess
@@ -350,10 +353,11 @@ def run_batch(ctx: Context, samples: list[PlantSample], scenarios: list[Scenario
     controller = _controller(ctx.controller)
     fmu = _fmu_file(ctx)
     rows = []
+    catalogue = {s.name: j for j, s in enumerate(all_scenarios())}
     for sample in samples:
         reference = phase_reference(controller, fmu, ctx.reference, sample.sample_phase)
-        for j, scenario in enumerate(scenarios):
-            rows.append(run_one(ctx, controller, fmu, sample, scenario, reference, j))
+        for scenario in scenarios:
+            rows.append(run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name]))
     return rows
 
 

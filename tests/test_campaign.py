@@ -195,6 +195,21 @@ def test_same_seed_same_table_on_one_and_two_workers(lqr_file, client):
     assert one.summary == two.summary
 
 
+def test_a_run_does_not_depend_on_the_other_scenarios_flown(lqr_file, client):
+    """The same plants and seed: each (sample, scenario) row of a campaign on two scenarios is the
+    row of the campaign on that scenario alone, its sensor noise included (the drawn samples
+    carry noise; its seed is the sample's and the scenario's, not the scenario's place in the
+    list asked for)."""
+    import pandas as pd
+    kw = dict(samples=2, seed=11, wingbeats=12, progress=False)
+    both = C.run_campaign(lqr_file, client=client, scenarios=["roll30", "yaw30"], **kw).table
+    timing = [c for c in both.columns if c.startswith("run_")]
+    for name in ("roll30", "yaw30"):
+        alone = C.run_campaign(lqr_file, client=client, scenarios=[name], **kw).table
+        mine = both[both["scenario"] == name].reset_index(drop=True)
+        pd.testing.assert_frame_equal(mine.drop(columns=timing), alone.reset_index(drop=True).drop(columns=timing))
+
+
 def test_uncertainty_command_lists_the_campaign_uncertainties(capsys):
     assert main(["uncertainty", "--json"]) == 0
     rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}

@@ -68,8 +68,9 @@ def test_decoupled_blocks_are_proved_apart_at_the_slower_one():
     a = [np.diag([0.9, 0.5]), np.diag([0.5, 0.8])]
     b = [np.array([[0.6, 0.1], [0.0, 0.6]]), np.array([[0.6, 0.0], [0.1, 0.6]])]
     loops = [np.block([[x, np.zeros((2, 2))], [np.zeros((2, 2)), y]]) for x, y in zip(a, b)]
-    rate, least, _, _ = hull_rate_of_loops(loops, T)
+    rate, least, _, sizes = hull_rate_of_loops(loops, T)
     assert -math.log(0.9) * (1 - RATE_TOLERANCE) <= rate <= -math.log(0.9) and least > 0
+    assert sorted(sizes) == [1, 1, 2]       # the diagonal block's two states are apart too
 
 
 def test_an_unstable_vertex_is_reported_without_a_solve():

@@ -110,9 +110,10 @@ def gain_mask(loops, m: int) -> np.ndarray:
     (y = C xi) in one decoupled block of the open loops (F, G, C, .) taken together, 0 elsewhere.
     On the maps of a left-right symmetric body the blocks are the longitudinal and the lateral
     ones, exactly (their coupling entries are zero); a gain kept on them treats a roll to the left
-    as the mirror image of a roll to the right.  Without the mask the descent breaks that symmetry
-    (the symmetric gain is a saddle of the summed cost: the roundoff in the coupling entries grows
-    over the iterations), and the coupled closed loop is one block too large for ``design.hull``."""
+    as the mirror image of a roll to the right.  Without the mask the descent broke that symmetry
+    although the summed cost is mirror-symmetric and the start decoupled (the roundoff in the
+    coupling entries grew over the iterations, to a coupled gain 0.12% cheaper, docs/design.md),
+    and the coupled closed loop is one block too large for ``design.hull``."""
     ny = loops[0][2].shape[0]
     mask = np.zeros((m, ny))
     for F, G, C, _ in loops:

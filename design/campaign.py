@@ -33,6 +33,7 @@ import numpy as np
 
 from pyfmu.species import Species, Uncertainty, load_species
 
+from .lmitools import spectral_radius
 from .recovery import DEFAULT_WINGBEATS    # the campaign's run length is verify's
 
 # -- what is drawn ---------------------------------------------------------------------------
@@ -165,7 +166,7 @@ def linear_radius(controller, plant, input_gain: float = 1.0) -> float:
     from .scaled import closed_loop_on_delayed_model
     c = copy.copy(controller)
     c.delay = plant.delay
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(c, plant, input_gain=input_gain)))))
+    return spectral_radius(closed_loop_on_delayed_model(c, plant, input_gain=input_gain))
 
 
 def fmu_parameters(species: Species, values: dict) -> dict[str, float]:
@@ -545,13 +546,22 @@ def _rate(frame) -> dict:
             "attitude_settle_time_s": {f"p{q}": (float(np.percentile(att, q)) if att.size else None) for q in (50, 90)}}
 
 
+# the scenario groups as the summaries name them: first those scaled to what the designs are made for
+GROUPS = {"perturbation": "initial perturbations", "unsteady": "the unsteady terms on",
+          "bound": "disturbances at the bound", "disturbance": "disturbances as fractions of the weight"}
+
+
 def summarize(table) -> dict:
     """Success rate (Wilson 95% interval) and recovery-time percentiles of the recovered runs,
-    per design, per design and scenario, and over everything."""
+    per design, per design and scenario, per design and scenario group (``GROUPS``: the
+    perturbations, the unsteady terms, the disturbances at the bound, and those given as
+    fractions of the weight, which are not scaled to the bound), and over everything."""
     out = {"overall": _rate(table), "designs": {}}
     for design, frame in table.groupby("design", sort=True):
         out["designs"][design] = {"overall": _rate(frame),
-                                  "scenarios": {s: _rate(f) for s, f in frame.groupby("scenario", sort=False)}}
+                                  "scenarios": {s: _rate(f) for s, f in frame.groupby("scenario", sort=False)},
+                                  "groups": {g: _rate(frame[frame["group"] == g]) for g in GROUPS
+                                             if (frame["group"] == g).any()}}
     return out
 
 
@@ -582,6 +592,13 @@ def summary_markdown(result: CampaignResult, plots: dict | None = None) -> str:
                          f"{r['wilson95'][0]:.0%}–{r['wilson95'][1]:.0%} | {ms(st['p50'])} | {ms(st['p90'])} | "
                          f"{ms(st['p95'])} | {r['tumbled']} | {r['attitude_recovered']}/{r['runs']} | "
                          f"{ms(at['p50'])} | {ms(at['p90'])} |")
+    lines += ["", "By scenario group (the disturbances as fractions of the weight are not scaled to the bound "
+              "the designs are made for):", "", "| design | " + " | ".join(GROUPS.values()) + " |",
+              "|---" * (len(GROUPS) + 1) + "|"]
+    for design, d in s["designs"].items():
+        cells = [d["groups"].get(g) for g in GROUPS]
+        lines.append(f"| {design} | " + " | ".join("–" if r is None else f"{r['recovered']}/{r['runs']} ({r['tumbled']} "
+                                                   "tumbled)" for r in cells) + " |")
     lines += ["", "Attitude back: the three angles alone within 2 deg and staying (velocities not asked), the "
               "measure of the flies' times: roll up to 100 deg in 30 +- 7 ms (Beatus et al. 2015), pitch up to "
               "40 deg in 29 +- 8 ms (Whitehead et al. 2015)."]

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from .controller import StateFeedback
+from .lmitools import spectral_radius
 from .lqr import DEFAULT_EFFORT, lqr
 from .plant import Plant
 from .scaled import closed_loop_on_delayed_model
@@ -37,7 +36,7 @@ def sampled(controller: StateFeedback, sample_time: float, delay: float) -> Stat
 
 def spectral_radius_on_delayed_model(controller, plant: Plant) -> float:
     """Spectral radius of the closed loop of a discrete controller on the exact delayed model."""
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_on_delayed_model(controller, plant)))))
+    return spectral_radius(closed_loop_on_delayed_model(controller, plant))
 
 
 def continuous_vs_discrete_lqr(plant: Plant, sample_time: float, delay: float, effort: float = DEFAULT_EFFORT,

@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from .controller import StateFeedback
-from .lmitools import CLARABEL_1E7, decoupled_blocks, solve
+from .lmitools import CLARABEL_1E7, decoupled_blocks, solve, spectral_radius
 from .lqr import DesignError, bryson_weights, disturbance_scale
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -168,7 +168,7 @@ def hinf(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bound
     # coupling entries the blocks dropped) the spectral radius and the H-infinity norm
     lmi_min = min(float(np.linalg.eigvalsh(block_lmi(b, Xb, Wb, g)).min()) for b, Xb, Wb in zip(blocks, Xs, Ws))
     closed = F - G @ K_s
-    rho = float(np.max(np.abs(np.linalg.eigvals(closed))))
+    rho = spectral_radius(closed)
     achieved = hinf_norm_discrete(closed, Gw, C - D @ K_s)
     if lmi_min <= 0 or rho >= 1 or achieved > g * (1 + 1e-4):
         raise DesignError(f"hinf: certificate fails (LMI min eigenvalue {lmi_min:.2e}, spectral radius {rho:.4f}, "

@@ -53,6 +53,7 @@ import numpy as np
 
 from .controller import OutputFeedback
 from .hinf import PERFORMANCE, hinf_norm_discrete, peak_gain
+from .lmitools import spectral_radius
 from .lqr import DesignError, bryson_weights, disturbance_scale
 from .mixer import VIRTUAL, mixer_matrix
 from .plant import Plant
@@ -315,7 +316,7 @@ def anti_windup_gain(Ac: np.ndarray, Cc_s: np.ndarray, v_scale: np.ndarray, mixe
         return np.zeros((0, mixer.shape[0])), 0.0
     P = solve_discrete_are(Ac.T, Cc_s.T, np.eye(nc), np.eye(m))
     L = Ac @ P @ Cc_s.T @ np.linalg.inv(np.eye(m) + Cc_s @ P @ Cc_s.T)
-    rho = float(np.max(np.abs(np.linalg.eigvals(Ac - L @ Cc_s))))
+    rho = spectral_radius(Ac - L @ Cc_s)
     if not rho < 1:
         raise DesignError(f"hinfsyn: no stable anti-windup (spectral radius of Ac - L Cc {rho:.4f})")
     return L @ np.diag(1 / v_scale) @ np.linalg.pinv(mixer), rho
@@ -378,8 +379,8 @@ def hinfsyn(plant: Plant, sample_time: float, delay: float = 0.0, disturbance_bo
         "closed_loop": "spectral radius", "value": rho,
         "closed_loop_eigenvalues": [[float(e.real), float(e.imag)] for e in closed],
         "controller_order": int(Kd[0].shape[0]),
-        "controller_spectral_radius": float(np.max(np.abs(np.linalg.eigvals(Kd[0])))) if Kd[0].size else 0.0,
-        "controller_stable": bool(np.max(np.abs(np.linalg.eigvals(Kd[0]))) < 1) if Kd[0].size else True,
+        "controller_spectral_radius": spectral_radius(Kd[0]),
+        "controller_stable": spectral_radius(Kd[0]) < 1,
         "anti_windup": "observer form (Astrom & Rundqwist 1989): w += anti_windup (u_applied - u_commanded); "
                        "under saturation the controller runs as Ac - L Cc (L from the dual Riccati equation)",
         "anti_windup_spectral_radius": aw_rho,

@@ -264,6 +264,19 @@ def on_family(controller, family) -> HullCertificate:
                            remainder_labels=[r.label for r in family.remainder])
 
 
+def on_declared_maps(controller, maps) -> HullCertificate:
+    """``hull_decay_rate`` on the maps a delay-range LQR was made on (``design.lqr_delays.DeclaredMaps``):
+    the hull of its vertex maps, and each of its other maps (the nominal plant's delay nodes and
+    sampling phases, the drawn plants) and check maps alone."""
+    vertex = set(maps.vertex)
+    if not vertex:
+        raise HullError("hull: the design's maps have no vertex maps (made without its family)")
+    rest = [(p, lab) for i, (p, lab) in enumerate(zip(maps.plants, maps.labels)) if i not in vertex]
+    rest += list(zip(maps.check, (f"{lab} (check)" for lab in maps.check_labels)))
+    return hull_decay_rate(controller, [maps.plants[i] for i in maps.vertex], [p for p, _ in rest],
+                           remainder_labels=[lab for _, lab in rest])
+
+
 def robust_family(species="drosophila"):
     """The family ``hoverfmu design robust`` is made on by default (``design.robust_maps``'
     MAPS_DOMINANT, MAPS_REMAINDER_SAMPLES, seed 0): the same maps, so that a design's proved rate

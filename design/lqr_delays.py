@@ -423,27 +423,31 @@ PHASE_NODE_SPACING = 1.75e-3   # [s] between the delay nodes of the maps at othe
 DEFAULT_PHASES = polytope.DEFAULT_PHASES    # why these three: there
 
 
-def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, delay: float = 5e-3,
-                              family: bool = True, dominant: int = DEFAULT_DOMINANT,
-                              remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = DEFAULT_SEED,
-                              effort: float = DEFAULT_RANGE_EFFORT, integral=("theta", "psi"),
-                              integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
-                              decay_rate: float = DEFAULT_RANGE_DECAY_RATE, peak=(),
-                              peak_weight: float = DEFAULT_PEAK_WEIGHT, angle_limit: float = DEFAULT_ANGLE_LIMIT,
-                              start_gain: StateFeedback | None = None, phases=DEFAULT_PHASES,
-                              phase_spacing: float = PHASE_NODE_SPACING) -> StateFeedback:
-    """``delay_range_lqr`` on the maps of the declared uncertainty: the nominal plant at delay nodes
-    NODE_SPACING apart over delay_range [s] (default the species' sensing_delay range), checked
-    half-way between them; with ``family``, also the vertices of the ``dominant`` parameters that
-    move the map most at the family's delay nodes and ``remainder_samples`` plants drawn from the
-    declared distributions (``pyfmu.polytope.map_family``, seeded by ``seed``).  The controller's
-    internal delay is the middle of the range; the file carries ``delay`` (what verify flies).
-    peak: names of verify's scenarios (``peak_scenarios``) for the peak penalty, on every node
-    map, with peak_weight and angle_limit [rad]; start_gain: a warm start (``delay_range_lqr``).
-    phases: other sampling phases (fractions of the wingbeat in (0, 1)) whose maps of the nominal
-    plant (``pyfmu.sampled``, phase=) join the nodes at delays phase_spacing [s] apart over the
-    range, and the checks half-way between them (the campaign draws the phase; the phase-0 gain
-    can be unstable at another phase)."""
+@dataclass
+class DeclaredMaps:
+    """The one-wingbeat maps ``over_declared_uncertainty`` designs on (``plants``) and checks at
+    (``check``), each labelled; ``vertex`` the indices in ``plants`` of the family's vertex maps
+    (the corners of the dominant parameters' box at the family's delay nodes), ``internal`` the
+    nominal map at the controller's internal delay, ``info`` what the certificate records."""
+    plants: list
+    labels: list[str]
+    check: list
+    check_labels: list[str]
+    vertex: list[int]
+    internal: DiscretePlant
+    info: dict
+
+
+def declared_maps(species: str = "drosophila", delay_range=None, *, family: bool = True,
+                  dominant: int = DEFAULT_DOMINANT, remainder_samples: int = DEFAULT_REMAINDER_SAMPLES,
+                  seed: int = DEFAULT_SEED, phases=DEFAULT_PHASES,
+                  phase_spacing: float = PHASE_NODE_SPACING, include=None) -> DeclaredMaps:
+    """The maps of the declared uncertainty (``over_declared_uncertainty``, whose arguments these
+    are): the nominal plant at delay nodes NODE_SPACING apart over delay_range [s] (default the
+    species' sensing_delay range), checked half-way between them; with ``family`` the vertices
+    and drawn plants of ``pyfmu.polytope.map_family`` (the one-at-a-time ends as checks); with
+    ``phases`` the nominal plant at those sampling phases, at delays phase_spacing [s] apart;
+    include: the family's box restricted to these parameter names (``map_family``; tests)."""
     from pyfmu import analysis
     from pyfmu.species import load_species
     sp = load_species(species)
@@ -465,10 +469,15 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
     def nominal(d, phase=0.0):
         return DiscretePlant.from_dict(analysis.sampled_report(species, T, d, phase=phase),
                                        origin=f"sampled model of {species}")
+
+    def name(d, phase=0.0):
+        return f"nominal, {d * 1e3:.4g} ms" + (f", phase {phase:g}" if phase else "")
     count = max(2, int(math.ceil((hi - lo) / NODE_SPACING - 1e-9)) + 1)
     nodes = list(np.linspace(lo, hi, count))
-    plants = [nominal(d) for d in nodes]
-    check = [nominal(0.5 * (a + b)) for a, b in zip(nodes[:-1], nodes[1:])]
+    halves = [0.5 * (a + b) for a, b in zip(nodes[:-1], nodes[1:])]
+    plants, labels = [nominal(d) for d in nodes], [name(d) for d in nodes]
+    check, check_labels = [nominal(d) for d in halves], [name(d) for d in halves]
+    vertex = []
     info = {"nominal_delay_nodes_s": [float(d) for d in nodes], "family": None}
     if family:
         from pyfmu.polytope import map_family
@@ -476,26 +485,90 @@ def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, 
         # nominal plant's phase maps are laid out below, at their own delay nodes
         fam = map_family(species, dominant=dominant, delay_range=(lo, hi), nominal_delay=lo,
                          remainder_samples=remainder_samples, seed=seed, phases=tuple(phases),
-                         nominal_phase_maps=False)
+                         nominal_phase_maps=False, include=None if include is None else tuple(include))
         drawn = [r for r in fam.remainder if r.label.startswith("drawn")]
         ends = [r for r in fam.remainder if not r.label.startswith("drawn")]
+        vertex = list(range(len(plants), len(plants) + len(fam.vertices)))
         plants += [v.plant for v in fam.vertices] + [r.plant for r in drawn]
+        labels += [v.label for v in fam.vertices] + [r.label for r in drawn]
         check += [r.plant for r in ends]
+        check_labels += [r.label for r in ends]
         info["family"] = {"dominant": list(fam.dominant), "vertex_delays_s": [float(d) for d in fam.delays],
                           "vertices": len(fam.vertices), "drawn_plants": len(drawn), "seed": seed,
                           "drawn_at_their_sampling_phases": bool(phases),
-                          "checked_one_at_a_time_ends": len(ends)}
+                          "checked_one_at_a_time_ends": len(ends),
+                          **({"include": list(include)} if include is not None else {})}
     if phases:
         pcount = max(2, int(math.ceil((hi - lo) / phase_spacing - 1e-9)) + 1)
         pnodes = list(np.linspace(lo, hi, pcount))
         pchecks = [0.5 * (a + b) for a, b in zip(pnodes[:-1], pnodes[1:])]
         plants += [nominal(d, ph) for ph in phases for d in pnodes]
+        labels += [name(d, ph) for ph in phases for d in pnodes]
         check += [nominal(d, ph) for ph in phases for d in pchecks]
+        check_labels += [name(d, ph) for ph in phases for d in pchecks]
         info["phase_maps"] = {"phases": phases, "node_delays_s": [float(d) for d in pnodes],
                               "check_delays_s": [float(d) for d in pchecks]}
+    return DeclaredMaps(plants, labels, check, check_labels, vertex, nominal(0.5 * (lo + hi)), info)
+
+
+def declared_maps_of(controller) -> DeclaredMaps:
+    """The maps a ``hoverfmu design lqr --delay-range`` file was made on, rebuilt from what its
+    certificate records (``maps``: the delay nodes, the family's dominant parameters, drawn plants
+    and seed, the sampling phases and their delay nodes); DesignError if it records no family or
+    the rebuilt maps are not those it names."""
+    cert = getattr(controller, "certificate", None) or {}
+    maps = cert.get("maps") or {}
+    fam = maps.get("family")
+    nodes = maps.get("nominal_delay_nodes_s")
+    if not fam or not nodes:
+        raise DesignError("lqr over delays: the controller's certificate records no family of maps (maps.family); "
+                          "only a file of `hoverfmu design lqr --delay-range` made with its family has one")
+    pm = maps.get("phase_maps") or {}
+    phases = tuple(pm.get("phases") or ())
+    pnodes = pm.get("node_delays_s") or []
+    spacing = (pnodes[1] - pnodes[0]) if len(pnodes) > 1 else PHASE_NODE_SPACING
+    built = declared_maps(controller.species, (min(nodes), max(nodes)), dominant=len(fam["dominant"]),
+                          remainder_samples=int(fam["drawn_plants"]), seed=int(fam["seed"]), phases=phases,
+                          phase_spacing=spacing, include=fam.get("include"))
+    got = built.info
+    same = (got["family"]["dominant"] == list(fam["dominant"]) and got["family"]["vertices"] == fam["vertices"]
+            and np.allclose(got["nominal_delay_nodes_s"], nodes)
+            and np.allclose(got.get("phase_maps", {}).get("node_delays_s", []), pnodes))
+    if not same:
+        raise DesignError(f"lqr over delays: the maps rebuilt for {controller.species} are not those the certificate "
+                          f"names (dominant {got['family']['dominant']} against {fam['dominant']}, "
+                          f"{got['family']['vertices']} vertices against {fam['vertices']})")
+    return built
+
+
+def over_declared_uncertainty(species: str = "drosophila", delay_range=None, *, delay: float = 5e-3,
+                              family: bool = True, dominant: int = DEFAULT_DOMINANT,
+                              remainder_samples: int = DEFAULT_REMAINDER_SAMPLES, seed: int = DEFAULT_SEED,
+                              effort: float = DEFAULT_RANGE_EFFORT, integral=("theta", "psi"),
+                              integral_time: float = DEFAULT_INTEGRAL_TIME, tolerance=None,
+                              decay_rate: float = DEFAULT_RANGE_DECAY_RATE, peak=(),
+                              peak_weight: float = DEFAULT_PEAK_WEIGHT, angle_limit: float = DEFAULT_ANGLE_LIMIT,
+                              start_gain: StateFeedback | None = None, phases=DEFAULT_PHASES,
+                              phase_spacing: float = PHASE_NODE_SPACING, include=None) -> StateFeedback:
+    """``delay_range_lqr`` on the maps of the declared uncertainty (``declared_maps``): the nominal
+    plant at delay nodes NODE_SPACING apart over delay_range [s] (default the species'
+    sensing_delay range), checked half-way between them; with ``family``, also the vertices of the
+    ``dominant`` parameters that move the map most at the family's delay nodes and
+    ``remainder_samples`` plants drawn from the declared distributions
+    (``pyfmu.polytope.map_family``, seeded by ``seed``).  The controller's internal delay is the
+    middle of the range; the file carries ``delay`` (what verify flies).
+    peak: names of verify's scenarios (``peak_scenarios``) for the peak penalty, on every node
+    map, with peak_weight and angle_limit [rad]; start_gain: a warm start (``delay_range_lqr``).
+    phases: other sampling phases (fractions of the wingbeat in (0, 1)) whose maps of the nominal
+    plant (``pyfmu.sampled``, phase=) join the nodes at delays phase_spacing [s] apart over the
+    range, and the checks half-way between them (the campaign draws the phase; the phase-0 gain
+    can be unstable at another phase).  include: the family's box restricted to these parameter
+    names (``declared_maps``; tests)."""
+    maps = declared_maps(species, delay_range, family=family, dominant=dominant, remainder_samples=remainder_samples,
+                         seed=seed, phases=phases, phase_spacing=phase_spacing, include=include)
     scenarios = peak_scenarios(species, peak) if peak else ()
-    return delay_range_lqr(plants, internal=nominal(0.5 * (lo + hi)), check=check, effort=effort, integral=integral,
-                           integral_time=integral_time, tolerance=tolerance, delay=delay, info=info,
+    return delay_range_lqr(maps.plants, internal=maps.internal, check=maps.check, effort=effort, integral=integral,
+                           integral_time=integral_time, tolerance=tolerance, delay=delay, info=maps.info,
                            decay_rate=decay_rate, peak_scenarios=scenarios, peak_weight=peak_weight,
                            angle_limit=angle_limit, start_gain=start_gain)
 

@@ -51,7 +51,7 @@ import math
 import numpy as np
 
 from .controller import StateFeedback
-from .lmitools import CLARABEL_1E7, coupling_gain, decoupled_blocks, solve, sym
+from .lmitools import CLARABEL_1E7, coupling_gain, decoupled_blocks, solve, spectral_radius, sym
 from .lqr import DesignError, bryson_weights, disturbance_scale
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -263,7 +263,7 @@ def peak_bound(plant: Plant, sample_time: float, delay: float = 0.0, disturbance
     for blk, K in zip(blocks, Ks):
         K_s[np.ix_(blk.inputs, blk.states)] = K
     A_cl = F - G @ K_s
-    radius = float(np.max(np.abs(np.linalg.eigvals(A_cl))))
+    radius = spectral_radius(A_cl)
     failures, least_all, peak_cmd, bounds = [], math.inf, 0.0, {}
     for blk, X, info in zip(blocks, Xs, block_info):
         s, d = blk.states, blk.disturbances

@@ -75,7 +75,7 @@ import numpy as np
 
 from .controller import StateFeedback
 from .lmi import DEFAULT_PERTURBATIONS
-from .lmitools import CLARABEL_1E7, decoupled_blocks, solve, sqrtm_psd, sym
+from .lmitools import CLARABEL_1E7, decoupled_blocks, solve, spectral_radius, sqrtm_psd, sym
 from .lqr import DesignError, bryson_weights
 from .mixer import VIRTUAL, mixer_matrix
 from .plant import DiscretePlant
@@ -338,7 +338,7 @@ def remainder_ellipsoids(pb, blk, remainder, rho, contain, input_limits, solver=
         if k in skip:
             continue
         A = F[np.ix_(s, s)] - G[np.ix_(s, i)] @ K
-        radius = float(np.max(np.abs(np.linalg.eigvals(A))))
+        radius = spectral_radius(A)
         out[k] = (None, rho - radius) if radius >= rho else check(A, K, rho, solver)
     return out
 
@@ -546,7 +546,7 @@ def robust_polytope(vertices, *, nominal: DiscretePlant, remainder=(), decay_rat
 
     def at(F, G, X):                # (contraction in X, spectral radius) of the closed loop
         A = F - G @ K_s
-        return contraction(A, X), float(np.max(np.abs(np.linalg.eigvals(A))))
+        return contraction(A, X), spectral_radius(A)
     at_points = [at(F, G, X) for (F, G), X in zip(points, Xs)]
     at_vertices = at_points[:len(V)]
     # the other remainder plants: each in its own ellipsoids (block-diagonal), on the full model

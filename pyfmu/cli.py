@@ -828,24 +828,40 @@ def _linear_check(args) -> int:
 
 
 def cmd_certify(args) -> int:
-    """Each file's law: the decay rate proved on the convex hull of the robust design's family of
-    maps and at each of its remainder plants (design.hull); exit 1 if one is not proved stable."""
+    """Each file's law: the decay rate proved on the convex hull of a family's vertex maps and at
+    each of its remainder plants (design.hull): the robust design's family, or with --family design
+    the maps the file was made on; exit 1 if one is not proved stable."""
     from design.controller import load_controller
-    from design.hull import HullError, on_family, robust_family
+    from design.hull import HullError, on_declared_maps, on_family, robust_family
+    from design.lqr import DesignError
+    from design.lqr_delays import declared_maps_of
     species = args.species or json.loads(Path(args.controller[0]).read_text()).get("species", "drosophila")
     controllers = {Path(p).stem: load_controller(p) for p in args.controller}
-    family = robust_family(species)
-    results = {}
+    results, families = {}, {}
+    family = robust_family(species) if args.family == "robust" else None
     for name, c in controllers.items():
         try:
-            results[name] = on_family(c, family).to_dict()
-        except HullError as exc:
+            if family is not None:
+                results[name] = on_family(c, family).to_dict()
+                continue
+            maps = declared_maps_of(c)
+            results[name] = on_declared_maps(c, maps).to_dict()
+            families[name] = {"vertices": [maps.labels[i] for i in maps.vertex],
+                              "remainder_plants": len(maps.plants) + len(maps.check) - len(maps.vertex)}
+        except (HullError, DesignError) as exc:
             raise ValueError(f"certify {name}: {exc}") from None
-    out = {"species": species, "vertices": [v.label for v in family.vertices],
-           "remainder_plants": len(family.remainder), "designs": results}
+    if family is not None:
+        out = {"species": species, "family": "robust", "vertices": [v.label for v in family.vertices],
+               "remainder_plants": len(family.remainder), "designs": results}
+    else:
+        out = {"species": species, "family": "design", "families": families, "designs": results}
     if not _dump(out, args):
-        print(f"# {species}: the robust design's family, {len(family.vertices)} vertex maps "
-              f"({'; '.join(v.label for v in family.vertices)}) and {len(family.remainder)} remainder plants")
+        if family is not None:
+            print(f"# {species}: the robust design's family, {len(family.vertices)} vertex maps "
+                  f"({'; '.join(v.label for v in family.vertices)}) and {len(family.remainder)} remainder plants")
+        for name, f in families.items():
+            print(f"# {name}: the maps it was made on, {len(f['vertices'])} vertex maps and {f['remainder_plants']} "
+                  f"remainder plants (its other maps and check maps)")
         print("# PROVED: the decay rate of the linear sampled loop on the vertices' convex hull (a Lyapunov function "
               "per plant of the hull) and, each alone, at every remainder plant; not the commands' ranges, "
               "not large perturbations (campaign)")
@@ -1149,11 +1165,15 @@ def make_parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     c.set_defaults(func=cmd_campaign)
 
-    ce = sub.add_parser("certify", help="the decay rate each law is proved to hold on the robust design's family of "
-                                        "one-wingbeat maps: the convex hull of its vertices and each remainder plant "
-                                        "(design.hull; minutes)")
+    ce = sub.add_parser("certify", help="the decay rate each law is proved to hold on a family of one-wingbeat "
+                                        "maps (the robust design's, or --family design the file's own): the convex "
+                                        "hull of its vertices and each remainder plant (design.hull; minutes)")
     ce.add_argument("controller", nargs="+", help="controller JSON (a discrete law: design --model sampled)")
     ce.add_argument("--species", default=None, help="species (default: the controller file's)")
+    ce.add_argument("--family", choices=("robust", "design"), default="robust",
+                    help="robust (default): the robust design's family, the same for every file; design: each "
+                         "file's own maps, rebuilt from its certificate (files of design lqr --delay-range: the "
+                         "hull of its vertex maps, its other maps and check maps each alone)")
     ce.add_argument("--json", action="store_true", help="print the result as JSON")
     ce.set_defaults(func=cmd_certify)
 

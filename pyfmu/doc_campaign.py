@@ -95,6 +95,20 @@ def scenario_table(held: bool) -> str:
     return "\n".join(lines)
 
 
+def group_table(held: bool) -> str:
+    """Per design (rows) and scenario group (columns, ``design.campaign.GROUPS``): recovered / runs
+    and the runs that tumbled."""
+    from design.campaign import GROUPS
+    res = campaign(held)
+    lines = ["| design | " + " | ".join(f"{title} ({group})" for group, title in GROUPS.items()) + " |",
+             "|---" * (len(GROUPS) + 1) + "|"]
+    for design, d in res.summary["designs"].items():
+        cells = [d["groups"].get(g) for g in GROUPS]
+        lines.append(f"| {design} | " + " | ".join("–" if r is None else f"{r['recovered']}/{r['runs']} ({r['tumbled']})"
+                                                   for r in cells) + " |")
+    return "\n".join(lines)
+
+
 def _counts(held: bool) -> dict:
     res = campaign(held)
     t = res.table
@@ -118,8 +132,10 @@ def results_block() -> str:
              f"design on the same plants ({drawn['per_design']} runs per design):", "",
              f"**Everything declared drawn** ({drawn['runs']} runs):", "", overall_table(False), "",
              "Per scenario: recovered / plants (tumbled runs):", "", scenario_table(False), "",
+             "By scenario group: recovered / runs (tumbled runs); the disturbances as fractions of the weight are "
+             "not scaled to the bound the designs are made for:", "", group_table(False), "",
              f"**Delay held at the designs' 5 ms and the sampling phase at 0** (species values, unsteady strengths and "
-             f"noise drawn; {held['runs']} runs):", "", overall_table(True), "", scenario_table(True), "",
+             f"noise drawn; {held['runs']} runs):", "", overall_table(True), "", scenario_table(True), "", group_table(True), "",
              "On these plants: "
              + ("no design recovers a run with everything drawn" if drawn["rates"][best] == 0 else
                 f"at most {rate_text(drawn, best)} of the runs recover with everything drawn ({best})")

@@ -124,6 +124,23 @@ def test_wilson_interval_closed_forms():
     assert C.wilson_interval(50, 100) == pytest.approx((0.4038, 0.5962), abs=1e-4)   # the textbook 95% interval
 
 
+def test_summary_counts_each_scenario_group_apart():
+    """A table written by hand: each group's rate counts its own runs alone, the groups add up to
+    the design's total, and a group no scenario of which ran is left out."""
+    import pandas as pd
+    rows = [("a", "pitch40", "perturbation", True, False), ("a", "roll30", "perturbation", False, True),
+            ("a", "bound_lift_step", "bound", True, False), ("a", "roll_torque_step", "disturbance", False, True),
+            ("a", "pitch_torque_step", "disturbance", False, False)]
+    table = pd.DataFrame(rows, columns=["design", "scenario", "group", "recovered", "tumbled"])
+    table["held"] = ~table["tumbled"]
+    table["settle_time_s"] = [0.1, math.inf, 0.2, math.inf, math.inf]
+    table["attitude_settle_time_s"] = table["settle_time_s"]
+    groups = C.summarize(table)["designs"]["a"]["groups"]
+    assert list(groups) == ["perturbation", "bound", "disturbance"]          # GROUPS' order, unsteady not run
+    assert [(g["recovered"], g["runs"], g["tumbled"]) for g in groups.values()] == [(1, 2, 1), (1, 1, 0), (0, 2, 1)]
+    assert groups["perturbation"]["success_rate"] == 0.5 and groups["bound"]["settle_time_s"]["p50"] == 0.2
+
+
 def test_nominal_sample_reproduces_verify(prepared):
     """The nominal plant, every scenario: the same runs as `hoverfmu verify` (same reference,
     same terms, same disturbances), to the last bit, judged by the same criterion."""

@@ -217,3 +217,66 @@ def test_cli_delay_range_options_elsewhere_are_refused(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def small_declared():
+    """A small design over the declared uncertainty: 5-6 ms, the roll inertia's box alone, one
+    drawn plant, the nominal plant at half a wingbeat too."""
+    from design.lqr_delays import over_declared_uncertainty
+    c = over_declared_uncertainty("drosophila", (5e-3, 6e-3), dominant=1, remainder_samples=1, seed=3,
+                                  phases=(0.5,), effort=30.0, decay_rate=0.0, integral=ATTITUDE,
+                                  include=("inertia_roll",))
+    c.species = "drosophila"          # as the CLI sets it
+    return c
+
+
+def test_a_files_maps_are_rebuilt_from_its_certificate(small_declared):
+    """declared_maps_of rebuilds the maps from what the file records: the file's SI law closed on
+    each rebuilt map (design.campaign.linear_radius) has the spectral radius the design's
+    certificate states for that map, in the design's order; the vertices are the box's corners."""
+    from design.lqr_delays import declared_maps_of
+    cert = small_declared.certificate
+    maps = declared_maps_of(small_declared)
+    assert len(maps.plants) == len(cert["spectral_radius_per_node"])
+    assert len(maps.check) == len(cert["check_spectral_radius"])
+    for p, r in zip([*maps.plants, *maps.check], [*cert["spectral_radius_per_node"], *cert["check_spectral_radius"]]):
+        assert linear_radius(small_declared, p) == pytest.approx(r, rel=1e-8)
+    corners = sorted(maps.labels[i].split(",")[0] for i in maps.vertex)
+    delays = len(cert["maps"]["family"]["vertex_delays_s"])
+    assert corners == ["inertia_roll high"] * delays + ["inertia_roll low"] * delays
+
+
+def test_certify_on_the_design_maps_is_bounded_by_them(small_declared, tmp_path, capsys):
+    """hoverfmu certify --family design: the hull of the vertex maps proves a rate no faster than
+    its slowest vertex, the other maps and checks each alone give the slowest of their rates, both
+    read from the design's own certificate (-ln rho / T); the proved rate is the smaller."""
+    import json
+
+    from design.lqr_delays import declared_maps_of
+    from pyfmu.cli import main
+    path = small_declared.save(tmp_path / "small.json")
+    assert main(["certify", str(path), "--family", "design", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    (res,) = got["designs"].values()
+    cert = small_declared.certificate
+    radii = [*cert["spectral_radius_per_node"], *cert["check_spectral_radius"]]
+    vertex = set(declared_maps_of(small_declared).vertex)
+    T = small_declared.sample_time
+
+    def rate(rho):
+        return -math.log(rho) / T
+    assert res["vertex_decay_rate"] == pytest.approx(min(rate(radii[i]) for i in vertex), rel=1e-6)
+    assert res["remainder_decay_rate"] == pytest.approx(
+        min(rate(r) for i, r in enumerate(radii) if i not in vertex), rel=1e-6)
+    assert 0 < res["hull_decay_rate"] <= res["vertex_decay_rate"] * (1 + 1e-9)
+    assert res["decay_rate"] == pytest.approx(min(res["hull_decay_rate"], res["remainder_decay_rate"]))
+    assert got["family"] == "design" and res["remainder"] == len(radii) - len(vertex)
+
+
+def test_certify_on_the_design_maps_refuses_a_file_without_them(over_delays, tmp_path, capsys):
+    """A file made on maps given by hand records no family: certify --family design says so."""
+    from pyfmu.cli import main
+    path = over_delays.save(tmp_path / "bare.json")
+    assert main(["certify", str(path), "--family", "design"]) != 0
+    assert "records no family of maps (maps.family)" in capsys.readouterr().err

@@ -74,8 +74,7 @@ import numpy as np
 
 from .controller import StateFeedback
 from .lmi import DEFAULT_PERTURBATIONS
-from .lmitools import (CLARABEL_1E7, COUPLING_TOLERANCE, Block, coupling_gain, decoupled_blocks, solve, spectral_radius,
-                       sqrtm_psd, sym)
+from .lmitools import CLARABEL_1E7, COUPLING_TOLERANCE, Block, coupling_gain, decoupled_blocks, solve, sqrtm_psd, sym
 from .lqr import DesignError, bryson_weights
 from .mixer import VIRTUAL
 from .plant import Plant
@@ -357,7 +356,7 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
 
         def contraction(sm):
             A_cl = sm.F - sm.G @ K_s
-            return float(np.linalg.norm(inv_half @ A_cl @ half, 2)), spectral_radius(A_cl)
+            return float(np.linalg.norm(inv_half @ A_cl @ half, 2)), float(np.max(np.abs(np.linalg.eigvals(A_cl))))
 
         checked = [contraction(setup.model(d)) for d in sample]
         worst = int(np.argmax([c for c, _ in checked]))
@@ -399,7 +398,9 @@ def robust_pole_placement(plant: Plant, sample_time: float, delay: float = 0.0,
             c, r = contraction(sm)
             vertex_radius, vertex_contraction = max(vertex_radius, r), max(vertex_contraction, c)
     nominal_closed = setup.nominal.F - setup.nominal.G @ K_s
-    nominal_radius = spectral_radius(nominal_closed)
+    # through this module's np, not lmitools.spectral_radius: tests/test_certificate_faults.py
+    # injects eigenvalues there
+    nominal_radius = float(np.max(np.abs(np.linalg.eigvals(nominal_closed))))
     sample_radius = max(r for _, r in checked)
     failures = []
     if lmi_min <= 0:

@@ -185,8 +185,10 @@ def hull_rate_of_loops(loops, T: float, solver=None, blocks=None) -> tuple[float
         lmi = _HullLMI([A[np.ix_(s, s)] for A in loops])
         # no block need be proved faster than the slowest loop decays as a whole
         hi = min(_rate(max(spectral_radius(A[np.ix_(s, s)]) for A in loops), T), top, 1e6)
+        # fixed before the bisection: a tolerance of the shrinking hi never stops while every rate fails
+        tolerance = RATE_TOLERANCE * hi
         lo, best = 0.0, None
-        while hi - lo > RATE_TOLERANCE * min(top, hi):
+        while hi - lo > tolerance:
             mid = 0.5 * (lo + hi)
             solves += 1
             if lmi.holds(math.exp(-mid * T), solver):

@@ -32,8 +32,10 @@ def test_a_hull_with_an_unstable_midpoint_is_not_proved():
     has 1.5: no Lyapunov function of any kind holds on that hull, and none is claimed."""
     loops = [np.array([[0.5, 2.0], [0.0, 0.5]]), np.array([[0.5, 0.0], [2.0, 0.5]])]
     assert _sampled_rate(loops) < 0
-    rate, _, _, _ = hull_rate_of_loops(loops, T)
+    rate, _, solves, _ = hull_rate_of_loops(loops, T)
     assert rate is None
+    # the bisection halves from the loops' own rate down to RATE_TOLERANCE of it, then asks rate 0
+    assert solves <= math.ceil(math.log2(1 / RATE_TOLERANCE)) + 1
 
 
 def test_contractions_are_proved_at_their_norm_and_never_beyond_a_sampled_combination():

@@ -182,10 +182,19 @@ def fmu_parameters(species: Species, values: dict) -> dict[str, float]:
 
 # -- scenarios ---------------------------------------------------------------------------------
 
+# A drawn plant is not trimmed by the design's trim commands (a hinge off the centre of mass is a
+# pitch torque at t = 0), so its scenarios start from its own hover under the controller: the
+# loop flown undisturbed from the nominal trim commands for SETTLE_WINGBEATS, itself a scenario
+# (TRIM_SCENARIO).  240 wingbeats (1.1 s for Drosophila) brought the worst trim transient we
+# measured (seed 2, sample 38: 11.3 ms delay, hinge 0.14 mm forward) back within 0.04 deg.
+TRIM_SCENARIO = "hover_from_trim"
+SETTLE_WINGBEATS = 240
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
-    group: str           # perturbation, disturbance, bound, unsteady
+    group: str           # perturbation, disturbance, bound, unsteady, trim
     spec: dict           # perturbation {state: deviation} or disturbance spec (design.verify)
 
 
@@ -193,7 +202,9 @@ def all_scenarios() -> list[Scenario]:
     from .verify import BOUND_SCENARIOS, DISTURBANCE_SCENARIOS, SCENARIOS, UNSTEADY_SCENARIOS
     groups = (("perturbation", SCENARIOS), ("unsteady", UNSTEADY_SCENARIOS),
               ("disturbance", DISTURBANCE_SCENARIOS), ("bound", BOUND_SCENARIOS))
-    return [Scenario(n, g, dict(spec)) for g, table in groups for n, spec in table.items()]
+    # the trim scenario last: the other scenarios' places (which seed their noise) stay as they were
+    return [*(Scenario(n, g, dict(spec)) for g, table in groups for n, spec in table.items()),
+            Scenario(TRIM_SCENARIO, "trim", {})]
 
 
 def select_scenarios(names=None) -> list[Scenario]:
@@ -222,6 +233,7 @@ class Context:
     wingbeats: int
     sensor_noise: dict = field(default_factory=lambda: dict(SENSOR_NOISE))
     label: str = ""               # the design's name in the table: the controller file's stem
+    settle_wingbeats: int = SETTLE_WINGBEATS   # the trim scenario's length; 0: every run from the trim commands
 
 
 def _fmu_file(ctx: Context) -> Path:
@@ -288,11 +300,27 @@ def _time_at_limits(run, inputs, T: float) -> float:
     return float(np.count_nonzero(at) * T)
 
 
+def _settles(ctx: Context, sample: PlantSample) -> bool:
+    """Whether the sample's scenarios start from its own hover: a drawn plant does; the nominal
+    one flies from the design's orbit, as verify flies it."""
+    return ctx.settle_wingbeats > 0 and not sample.nominal
+
+
 def run_one(ctx: Context, controller, fmu: Path, sample: PlantSample, scenario: Scenario, reference: dict,
-            scenario_index: int) -> dict:
+            scenario_index: int, start=None) -> dict:
     """One closed-loop run of one sample in one scenario: a row of the table.  scenario_index:
     the scenario's place in ``all_scenarios()``, which seeds the run's sensor noise with the
-    sample's (so a run is the same whichever other scenarios the campaign flies)."""
+    sample's (so a run is the same whichever other scenarios the campaign flies).  start: the
+    sample's own hover (``design.verify.LoopState``, the trim scenario's last sample) the
+    scenario starts from, else the nominal orbit at the trim commands."""
+    return _fly(ctx, controller, fmu, sample, scenario, reference, scenario_index, start)[0]
+
+
+def _fly(ctx: Context, controller, fmu: Path, sample: PlantSample, scenario: Scenario, reference: dict,
+         scenario_index: int, start=None):
+    """(row, Run or None when the FMU refused it): run_one's run.  The trim scenario flies
+    ctx.settle_wingbeats from the trim commands without sensor noise (its end is where the
+    sample's other scenarios start, the same whichever of them are flown)."""
     from fmpy.fmi1 import FMICallException
     from pyfmu.simulate import SimulationError
     from .recovery import assess
@@ -301,33 +329,37 @@ def run_one(ctx: Context, controller, fmu: Path, sample: PlantSample, scenario: 
     parameters = {} if sample.nominal else fmu_parameters(ctx.species, sample.values)
     if unsteady:
         parameters.update(UNSTEADY_TERMS)
-    perturbation, disturbance = {}, None
-    if scenario.group in ("perturbation", "unsteady"):
+    perturbation, disturbance, wingbeats = {}, None, ctx.wingbeats
+    trim = scenario.group == "trim"
+    if trim:
+        wingbeats, start = ctx.settle_wingbeats or ctx.wingbeats, None
+    elif scenario.group in ("perturbation", "unsteady"):
         perturbation = scenario.spec
     elif scenario.group == "disturbance":
         disturbance = disturbance_signals(fmu, scenario.spec)
     else:
         disturbance = bound_signals(scenario.spec, ctx.bound)
     noise, seed = None, 0
-    if sample.noise_seed is not None:
+    if sample.noise_seed is not None and not trim:
         noise = {s: ctx.sensor_noise[s] for s in controller.states if s in ctx.sensor_noise}
         seed = int(np.random.SeedSequence([sample.noise_seed, scenario_index]).generate_state(1)[0])
     T = controller.sample_time or 1.0 / controller.trim_inputs["frequency"]
     row = {"design": ctx.label or controller.design, "method": controller.design, "sample": sample.index, "scenario": scenario.name, "group": scenario.group,
-           "nominal": sample.nominal, "unsteady": unsteady, "delay_s": sample.delay, "sampling_phase": sample.sample_phase,
+           "nominal": sample.nominal, "unsteady": unsteady, "from_own_hover": start is not None, "delay_s": sample.delay, "sampling_phase": sample.sample_phase,
            **{f"p_{k}": float(v) for k, v in sample.values.items()}}
     started, cpu_started = _time.perf_counter(), _time.process_time()
     try:
-        run = simulate_closed_loop(controller, fmu, reference, perturbation, wingbeats=ctx.wingbeats,
+        where = ({"start": start} if start is not None else
+                 {"sample_phase": sample.sample_phase, "start_reference": ctx.reference})
+        run = simulate_closed_loop(controller, fmu, reference, perturbation, wingbeats=wingbeats,
                                    name=scenario.name, disturbance=disturbance, sensor_noise=noise, seed=seed,
-                                   parameters=parameters or None, delay=sample.delay,
-                                   sample_phase=sample.sample_phase, start_reference=ctx.reference)
+                                   parameters=parameters or None, delay=sample.delay, **where)
     except (SimulationError, FMICallException) as exc:
         row.update({"recovered": False, "held": False, "settle_time_s": math.inf, "attitude_settle_time_s": math.inf,
                 "tumbled": False,
                     "reason": f"the FMU refused the run: {exc}"[:300], "run_seconds": _time.perf_counter() - started,
                     "run_cpu_seconds": _time.process_time() - cpu_started})
-        return row
+        return row, None
     verdict = assess(run.time, run.states)
     from .fly import attitude_recovery
     attitude = attitude_recovery(run.time, run.states)
@@ -346,7 +378,17 @@ def run_one(ctx: Context, controller, fmu: Path, sample: PlantSample, scenario: 
                 "clipped": bool(run.metrics["clipped"]),
                 "time_at_limits_s": _time_at_limits(run, list(controller.inputs), T),
                 "run_seconds": _time.perf_counter() - started, "run_cpu_seconds": _time.process_time() - cpu_started})
-    return row
+    return row, run
+
+
+def _no_hover_row(trim_row: dict, scenario: Scenario) -> dict:
+    """The row of a scenario not flown because the sample's own hover was lost."""
+    keep = ("design", "method", "sample", "nominal", "unsteady", "delay_s", "sampling_phase")
+    return {**{k: v for k, v in trim_row.items() if k in keep or k.startswith("p_")},
+            "scenario": scenario.name, "group": scenario.group, "from_own_hover": False,
+            "recovered": False, "held": False, "tumbled": False, "settle_time_s": math.inf,
+            "attitude_settle_time_s": math.inf, "run_seconds": 0.0, "run_cpu_seconds": 0.0,
+            "reason": f"not flown: no hover to start from ({TRIM_SCENARIO}: {trim_row['reason']})"[:300]}
 
 
 def run_batch(ctx: Context, samples: list[PlantSample], scenarios: list[Scenario]) -> list[dict]:
@@ -355,10 +397,28 @@ def run_batch(ctx: Context, samples: list[PlantSample], scenarios: list[Scenario
     fmu = _fmu_file(ctx)
     rows = []
     catalogue = {s.name: j for j, s in enumerate(all_scenarios())}
+    trim = next(s for s in all_scenarios() if s.group == "trim")
     for sample in samples:
         reference = phase_reference(controller, fmu, ctx.reference, sample.sample_phase)
+        hovers = {}                      # the sample's own hover (trim row, loop state), per unsteady-terms setting
+
+        def hover(unsteady: bool):
+            if unsteady not in hovers:
+                flown = dataclasses.replace(sample, unsteady=unsteady)
+                row, run = _fly(ctx, controller, fmu, flown, trim, reference, catalogue[trim.name])
+                lost = run is None or row["tumbled"] or row["reason"].startswith("non-finite")
+                hovers[unsteady] = (row, None if lost else run.final)
+            return hovers[unsteady]
+
         for scenario in scenarios:
-            rows.append(run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name]))
+            if scenario.group == "trim":
+                rows.append(hover(sample.unsteady)[0])
+            elif not _settles(ctx, sample):
+                rows.append(run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name]))
+            else:
+                trim_row, start = hover(sample.unsteady or scenario.group == "unsteady")
+                rows.append(_no_hover_row(trim_row, scenario) if start is None else
+                            run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name], start))
     return rows
 
 
@@ -375,9 +435,12 @@ class CampaignResult:
     scheduler: str = ""
 
 
-def prepare(controller_path: str | Path, species: str | Path | None = None, wingbeats: int = DEFAULT_WINGBEATS):
+def prepare(controller_path: str | Path, species: str | Path | None = None, wingbeats: int = DEFAULT_WINGBEATS,
+            settle_wingbeats: int = SETTLE_WINGBEATS):
     """(controller object, Species, Context) for a controller file: the FMU built for the
-    species (the file's own species unless given), its orbit reference and disturbance bound."""
+    species (the file's own species unless given), its orbit reference and disturbance bound.
+    settle_wingbeats: the trim scenario's length, from whose end a drawn plant's scenarios start
+    (0: every run starts from the trim commands)."""
     import json
     from pyfmu import analysis
     from .controller import load_controller
@@ -389,7 +452,10 @@ def prepare(controller_path: str | Path, species: str | Path | None = None, wing
     bound = controller.certificate.get("disturbance_bound") or analysis.disturbance_bound(species)
     data = Path(a.fmu).read_bytes()
     ctx = Context(controller.to_dict(), data, hashlib.sha256(data).hexdigest()[:16], a.species, reference,
-                  {k: float(v) for k, v in bound.items()}, int(wingbeats), label=Path(controller_path).stem)
+                  {k: float(v) for k, v in bound.items()}, int(wingbeats), label=Path(controller_path).stem,
+                  settle_wingbeats=int(settle_wingbeats))
+    if ctx.settle_wingbeats < 0:
+        raise ValueError(f"settle_wingbeats must be >= 0, got {settle_wingbeats}")
     return controller, a.species, ctx
 
 
@@ -454,12 +520,13 @@ def run_campaign(controller_path: str | Path, *, species: str | Path | None = No
                  seed: int = 0, scenarios=None, scheduler: str | None = None, workers: int | None = None,
                  wingbeats: int = DEFAULT_WINGBEATS, per_task: int | None = None, progress: bool = True,
                  client=None, sampling_phase: tuple[float, float] | None = None,
-                 delay_range: tuple[float, float] | None = None) -> CampaignResult:
+                 delay_range: tuple[float, float] | None = None,
+                 settle_wingbeats: int = SETTLE_WINGBEATS) -> CampaignResult:
     """The campaign of one controller file: ``samples`` plants drawn with ``seed``, every
     selected scenario on each, on Dask (``client``, else the cluster at ``scheduler``, else a
     local cluster of ``workers`` processes)."""
     import pandas as pd
-    controller, sp, ctx = prepare(controller_path, species, wingbeats)
+    controller, sp, ctx = prepare(controller_path, species, wingbeats, settle_wingbeats)
     chosen = select_scenarios(scenarios)
     phase = SAMPLING_PHASE
     if sampling_phase is not None:
@@ -547,7 +614,8 @@ def _rate(frame) -> dict:
 
 
 # the scenario groups as the summaries name them: first those scaled to what the designs are made for
-GROUPS = {"perturbation": "initial perturbations", "unsteady": "the unsteady terms on",
+GROUPS = {"trim": "the hover from the trim commands", "perturbation": "initial perturbations",
+          "unsteady": "the unsteady terms on",
           "bound": "disturbances at the bound", "disturbance": "disturbances as fractions of the weight"}
 
 

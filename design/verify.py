@@ -33,6 +33,19 @@ SCENARIOS = {
 BAND_DEG = math.degrees(ANGLE_BAND)
 
 
+@dataclass(frozen=True)
+class LoopState:
+    """The closed loop at a sample instant, before the controller reads the sample: what a run
+    needs to go on from there (``simulate_closed_loop(start=...)``).  body: the absolute body
+    states and the wing phase [SI]; internal: the controller's internal states; commands: the
+    FMU inputs in force (columns controller.inputs); pending: the commands still in flight,
+    (time until due [s], FMU inputs), in order."""
+    body: dict
+    internal: np.ndarray
+    commands: np.ndarray
+    pending: tuple = ()
+
+
 @dataclass
 class Run:
     scenario: str
@@ -43,6 +56,7 @@ class Run:
     metrics: dict = field(default_factory=dict)
     recovery: Recovery | None = None     # design.recovery.assess of the run
     disturbed: bool = False              # run under a disturbance (judged by lost(), not by the bands)
+    final: "LoopState | None" = None     # the loop at the last sample, before its command
 
     @property
     def lost(self) -> str:
@@ -162,7 +176,8 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
                          perturbation: dict[str, float], wingbeats: int = 40, name: str = "",
                          disturbance: dict | None = None, sensor_noise: dict[str, float] | None = None,
                          seed: int = 0, parameters: dict | None = None, delay: float | None = None,
-                         sample_phase: float = 0.0, start_reference: dict[str, float] | None = None) -> Run:
+                         sample_phase: float = 0.0, start_reference: dict[str, float] | None = None,
+                         start: LoopState | None = None) -> Run:
     """The controller samples the body every controller period, the FMU started at the wingbeat
     phase ``controller.sampling_phase`` (its file's), at reference + perturbation.  reference:
     the body state deviations are taken from (``controller_reference``: the file's own).
@@ -177,7 +192,12 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
     controller periods after the start (the wings flap at the trim commands until then);
     start_reference: the orbit state the run starts from at t = 0 (plus the perturbation;
     default reference), so that with a sample_phase the deviations can be taken from the orbit
-    at that phase (reference) while the run starts at phase 0.  For design.campaign."""
+    at that phase (reference) while the run starts at phase 0.  start: go on from another run's
+    ``final`` loop state (its body states plus the perturbation, its wing phase, its commands in
+    force and in flight, the controller's internal states), the first sample at t = 0; the FMU
+    is instantiated afresh, so its command filters start at the commands in force (on a settled
+    loop, where they are).  The run's ``final`` is the loop at its last sample.  For
+    design.campaign."""
     disturbance = disturbance or {}
     sensor_noise = sensor_noise or {}
     unknown = [s for s in sensor_noise if s not in controller.states]
@@ -196,6 +216,9 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
     t0 = float(sample_phase) * T                   # [s] time of the first sample
     if not (math.isfinite(delay) and delay >= 0 and 0.0 <= sample_phase < 1.0):
         raise ValueError(f"delay {delay!r} s must be >= 0 and sample_phase {sample_phase!r} in [0, 1)")
+    if start is not None and (sample_phase or start_reference is not None):
+        raise ValueError("start: a run going on from a loop state starts at its sample; "
+                         "no sample_phase or start_reference with it")
     slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped(fmu), modelIdentifier="InsectHover",
                       instanceName="verify")
     slave.instantiate()
@@ -206,13 +229,16 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
     try:
         slave.setupExperiment(startTime=0.0)
         slave.enterInitializationMode()
-        origin = reference if start_reference is None else start_reference
-        start = {**{s: origin.get(s, 0.0) for s in states}, **{k: origin.get(k, 0.0) + v for k, v in perturbation.items()}}
+        origin = start.body if start is not None else reference if start_reference is None else start_reference
+        initial = {**{s: origin.get(s, 0.0) for s in states}, **{k: origin.get(k, 0.0) + v for k, v in perturbation.items()}}
         slave.setReal([vr[k] for k in controller.trim_inputs], list(controller.trim_inputs.values()))
-        if controller.sampling_phase:
-            start["wing_phase"] = 2 * math.pi * controller.sampling_phase
-        start = operating_point(start)           # the body states through their *_start parameters
-        slave.setReal([vr[k] for k in start], list(start.values()))
+        if start is not None:
+            initial["wing_phase"] = start.body["wing_phase"]
+            slave.setReal([vr[i] for i in controller.inputs], [float(c) for c in start.commands])
+        elif controller.sampling_phase:
+            initial["wing_phase"] = 2 * math.pi * controller.sampling_phase
+        initial = operating_point(initial)       # the body states through their *_start parameters
+        slave.setReal([vr[k] for k in initial], list(initial.values()))
         for pname, value in (parameters or {}).items():
             try:
                 set_value(slave, md, pname, value)
@@ -223,6 +249,11 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
         pending = []                                   # (time when due [s], FMU inputs)
         t_samples, xs, us = [], [], []
         current = u_trim.copy()
+        if start is not None:
+            w = np.array(start.internal, float)
+            pending = [(float(due), np.array(values, float)) for due, values in start.pending]
+            current = np.array(start.commands, float)
+        final = None
         t = 0.0
         if t0 > 0:
             if disturbance:
@@ -232,6 +263,10 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
         clipped_any = False
         for k in range(wingbeats + 1):
             x = np.array(slave.getReal([vr[s] for s in states])) - x_ref
+            if k == wingbeats:
+                body = dict(zip(states, x + x_ref))
+                body["wing_phase"] = math.fmod(slave.getReal([vr["wing_phase"]])[0], 2 * math.pi)
+                final = LoopState(body, w.copy(), current.copy(), tuple((due - t, v) for due, v in pending))
             measured = x[read] + noise_std * rng.standard_normal(len(read)) if sensor_noise else x[read]
             v, w_next = controller.command(measured, w)
             asked = u_trim + controller.mixer @ v
@@ -263,9 +298,11 @@ def simulate_closed_loop(controller: StateFeedback | OutputFeedback, fmu: str | 
         slave.terminate()
     finally:
         slave.freeInstance()
-    return make_run(controller, name, np.array(t_samples), {s: np.array(xs)[:, i] for i, s in enumerate(states)},
-                    np.array(us) if us else np.zeros((0, len(controller.inputs))), perturbation, bool(disturbance),
-                    parameters, clipped_any)
+    run = make_run(controller, name, np.array(t_samples), {s: np.array(xs)[:, i] for i, s in enumerate(states)},
+                   np.array(us) if us else np.zeros((0, len(controller.inputs))), perturbation, bool(disturbance),
+                   parameters, clipped_any)
+    run.final = final
+    return run
 
 
 def make_run(controller, name: str, time: np.ndarray, states: dict[str, np.ndarray], commands: np.ndarray,

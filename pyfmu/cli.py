@@ -17,6 +17,7 @@ import tempfile
 import numpy as np
 from pathlib import Path
 
+from design.campaign import SETTLE_WINGBEATS, TRIM_SCENARIO
 from design.recovery import DEFAULT_WINGBEATS as RUN_WINGBEATS
 
 from . import __version__, analysis, plots
@@ -778,7 +779,7 @@ def cmd_campaign(args) -> int:
     result = run_campaigns(args.controller, species=args.species, samples=args.samples, seed=args.seed,
                            scenarios=scenarios, scheduler=args.scheduler, workers=args.workers,
                            wingbeats=args.wingbeats, progress=not args.json, sampling_phase=args.sampling_phase,
-                           delay_range=args.delay_range)
+                           delay_range=args.delay_range, settle_wingbeats=args.settle_wingbeats)
     paths = write_outputs(result, args.out)
     rate = result.summary["overall"]["success_rate"]
     if args.json:
@@ -1156,6 +1157,10 @@ def make_parser() -> argparse.ArgumentParser:
                    help="draw the sampling phase in [LOW, HIGH) of the period (default the whole period)")
     c.add_argument("--delay-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
                    help="draw the sensing-to-wing delay [s] in [LOW, HIGH] instead of the species' declared range")
+    c.add_argument("--settle-wingbeats", type=int, default=SETTLE_WINGBEATS, metavar="N",
+                   help=f"a drawn plant's scenarios start from its own hover: the loop flown undisturbed for N "
+                        f"controller periods from the trim commands, itself the scenario {TRIM_SCENARIO} (default "
+                        f"{SETTLE_WINGBEATS}; 0: every run from the trim commands)")
     c.add_argument("--out", default="campaign", help="output directory (default ./campaign)")
     c.add_argument("--min-success", type=float, default=None, metavar="P",
                    help="exit with status 1 if the overall success rate is below P (a fraction)")

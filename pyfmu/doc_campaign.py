@@ -303,10 +303,11 @@ def _verify_run(scenario: str):
 
 def values() -> dict[str, float]:
     """The values docs/campaign.md marks with <!-- check: campaign.KEY -->."""
-    from design.campaign import SENSOR_NOISE, all_scenarios
+    from design.campaign import SENSOR_NOISE, SETTLE_WINGBEATS, all_scenarios
     from .species import load_species
     unc = load_species(doc_design.SPECIES).uncertainty
     out = {"samples": SAMPLES, "seed": SEED, "wingbeats": WINGBEATS, "scenarios": len(all_scenarios()),
+           "settle_wingbeats": SETTLE_WINGBEATS,
            "noise_x_mm": SENSOR_NOISE["x"] * 1e3, "noise_u_mm_s": SENSOR_NOISE["u"] * 1e3,
            "noise_phi_deg": math.degrees(SENSOR_NOISE["phi"]), "noise_p": SENSOR_NOISE["p"],
            "delay_low_ms": unc["sensing_delay"].low * 1e3, "delay_high_ms": unc["sensing_delay"].high * 1e3,

@@ -160,7 +160,9 @@ def test_nominal_sample_reproduces_verify(prepared):
         if sc.group == "bound":
             kw["disturbance"] = bound_signals(sc.spec, ctx.bound)
         perturbation = sc.spec if sc.group in ("perturbation", "unsteady") else {}
-        run = simulate_closed_loop(controller, fmu, ctx.reference, perturbation, wingbeats=WINGBEATS, name=sc.name, **kw)
+        # the trim scenario: the undisturbed hover from the trim commands, settle_wingbeats long
+        wingbeats = ctx.settle_wingbeats if sc.group == "trim" else WINGBEATS
+        run = simulate_closed_loop(controller, fmu, ctx.reference, perturbation, wingbeats=wingbeats, name=sc.name, **kw)
         verdict = assess(run.time, run.states)
         assert row["recovered"] == verdict.recovered and row["settle_time_s"] == verdict.settle_time, sc.name
         assert row["peak_theta_deg"] == float(np.max(np.abs(run.states["theta"]))) * math.degrees(1), sc.name
@@ -184,6 +186,60 @@ def test_stabilizing_controller_recovers_its_plant_family(prepared, client, tmp_
     assert all(r["unsteady"] for r in rows)
 
 
+def test_a_run_goes_on_from_another_run_s_end_as_if_it_had_not_stopped(prepared, tmp_path, species):
+    """simulate_closed_loop(start=run.final): 30 + 30 periods are the 60-period run (another
+    path: the FMU instantiated afresh at the body state, wing phase, commands in force and in
+    flight, and controller state of the first run's end).  A drawn plant of the narrow family,
+    5-5.3 ms delay (a command in flight at each sample), the unsteady terms on.  Not to the bit:
+    the fresh FMU integrates from its own start (measured 1e-5 rad, 1e-6 m/s), far inside the
+    2 deg and 0.02 m/s bands."""
+    from design.verify import UNSTEADY_TERMS, simulate_closed_loop
+    controller, _, ctx = prepared
+    fmu = C._fmu_file(ctx)
+    family = load_species(narrow_species(species.path, tmp_path / "narrow.toml"))
+    sample = C.draw_samples(family, 1, seed=3, controller_delay=controller.delay)[0]
+    kw = dict(parameters={**C.fmu_parameters(ctx.species, sample.values), **UNSTEADY_TERMS}, delay=sample.delay)
+    reference = C.phase_reference(controller, fmu, ctx.reference, sample.sample_phase)
+    where = dict(sample_phase=sample.sample_phase, start_reference=ctx.reference)
+    whole = simulate_closed_loop(controller, fmu, reference, {"phi": 0.2}, wingbeats=60, **where, **kw)
+    first = simulate_closed_loop(controller, fmu, reference, {"phi": 0.2}, wingbeats=30, **where, **kw)
+    assert first.final.pending, "the test needs a command in flight at the restart"
+    rest = simulate_closed_loop(controller, fmu, reference, {}, wingbeats=30, start=first.final, **kw)
+    for s in ("phi", "theta", "psi", "p", "q", "r"):
+        assert np.max(np.abs(rest.states[s] - whole.states[s][30:])) < (1e-4 if s in "phi theta psi" else 1e-2), s
+    for s in ("u", "v", "w", "x", "y", "z"):
+        assert np.max(np.abs(rest.states[s] - whole.states[s][30:])) < 1e-5, s
+    assert np.max(np.abs(whole.states["phi"][30:])) > 1e-3          # still moving: not a trivial match
+    with pytest.raises(ValueError, match="start"):
+        simulate_closed_loop(controller, fmu, reference, {}, wingbeats=2, start=first.final, sample_phase=0.5, **kw)
+
+
+def test_a_drawn_plant_s_scenarios_start_from_its_own_hover(tmp_path):
+    """A plant the design's trim commands do not trim (hinge 0.1 mm ahead of the centre of mass:
+    a pitch torque at t = 0), under an attitude-integral LQR.  Flown from the trim commands its
+    hover pitches several degrees before the integrator trims it (the trim scenario keeps that
+    transient).  A yaw perturbation changes nothing about pitch in hover (heading is a symmetry
+    of the hover), so from the plant's own hover yaw30 barely pitches, while from the trim
+    commands it shows the trim transient."""
+    import dataclasses
+    path = tmp_path / "lqr_integral.json"
+    assert main(["design", "lqr", "--integral", "attitude", "--out", str(path)]) == 0
+    controller, species, ctx = C.prepare(path, wingbeats=60)
+    nominal = C.nominal_sample(species, controller.delay)
+    plant = dataclasses.replace(nominal, values={**nominal.values, "hinge_forward": 1e-4}, nominal=False)
+    chosen = C.select_scenarios(["yaw30", C.TRIM_SCENARIO])
+    own = {r["scenario"]: r for r in C.run_batch(ctx, [plant], chosen)}
+    from_trim = {r["scenario"]: r for r in C.run_batch(dataclasses.replace(ctx, settle_wingbeats=0), [plant], chosen)}
+    hover = own[C.TRIM_SCENARIO]
+    assert hover["peak_theta_deg"] > 5 and hover["recovered"] and abs(hover["final_theta_deg"]) < 0.05
+    assert own["yaw30"]["from_own_hover"] and not from_trim["yaw30"]["from_own_hover"]
+    assert own["yaw30"]["recovered"] and own["yaw30"]["peak_theta_deg"] < 2
+    assert from_trim["yaw30"]["peak_theta_deg"] > 5
+    assert own["yaw30"]["peak_psi_deg"] == pytest.approx(30, abs=0.01)
+    # the nominal plant is not settled: its runs are verify's
+    assert not C.run_batch(ctx, [nominal], chosen[:1])[0]["from_own_hover"]
+
+
 def test_open_loop_fails_every_sample_and_the_exit_status_says_so(open_loop_file, cluster, tmp_path, capsys):
     out = tmp_path / "open"
     status = main(["campaign", str(open_loop_file), "--samples", "3", "--seed", "4", "--scenarios", "pitch40,roll30",
@@ -195,6 +251,8 @@ def test_open_loop_fails_every_sample_and_the_exit_status_says_so(open_loop_file
     import pandas as pd
     table = pd.read_parquet(out / "campaign.parquet")
     assert len(table) == 6 and not table["recovered"].any()
+    # the open loop has no hover to start from: its drawn plants tumble from the trim commands
+    assert table["reason"].str.startswith("not flown: no hover to start from").all(), table["reason"].tolist()
     assert (out / "recovery_times.png").is_file() and (out / "failure_rates.png").is_file()
     assert "open_loop" in (out / "summary.md").read_text()
 

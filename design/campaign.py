@@ -391,6 +391,15 @@ def _no_hover_row(trim_row: dict, scenario: Scenario) -> dict:
             "reason": f"not flown: no hover to start from ({TRIM_SCENARIO}: {trim_row['reason']})"[:300]}
 
 
+def _own_hover(ctx: Context, controller, fmu: Path, sample: PlantSample, trim: Scenario, reference: dict,
+               trim_index: int):
+    """(the trim scenario's row, the loop state at its end, or None when it was lost: refused,
+    tumbled or not finite)."""
+    row, run = _fly(ctx, controller, fmu, sample, trim, reference, trim_index)
+    lost = run is None or row["tumbled"] or row["reason"].startswith("non-finite")
+    return row, None if lost else run.final
+
+
 def run_batch(ctx: Context, samples: list[PlantSample], scenarios: list[Scenario]) -> list[dict]:
     """All scenarios of some samples (one Dask task): rows in (sample, scenario) order."""
     controller = _controller(ctx.controller)
@@ -401,24 +410,21 @@ def run_batch(ctx: Context, samples: list[PlantSample], scenarios: list[Scenario
     for sample in samples:
         reference = phase_reference(controller, fmu, ctx.reference, sample.sample_phase)
         hovers = {}                      # the sample's own hover (trim row, loop state), per unsteady-terms setting
-
-        def hover(unsteady: bool):
-            if unsteady not in hovers:
-                flown = dataclasses.replace(sample, unsteady=unsteady)
-                row, run = _fly(ctx, controller, fmu, flown, trim, reference, catalogue[trim.name])
-                lost = run is None or row["tumbled"] or row["reason"].startswith("non-finite")
-                hovers[unsteady] = (row, None if lost else run.final)
-            return hovers[unsteady]
-
         for scenario in scenarios:
+            unsteady = sample.unsteady or scenario.group == "unsteady"
+            if scenario.group == "trim" or _settles(ctx, sample):
+                if unsteady not in hovers:
+                    flown = dataclasses.replace(sample, unsteady=unsteady)
+                    hovers[unsteady] = _own_hover(ctx, controller, fmu, flown, trim, reference, catalogue[trim.name])
+                trim_row, start = hovers[unsteady]
             if scenario.group == "trim":
-                rows.append(hover(sample.unsteady)[0])
+                rows.append(trim_row)
             elif not _settles(ctx, sample):
                 rows.append(run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name]))
+            elif start is None:
+                rows.append(_no_hover_row(trim_row, scenario))
             else:
-                trim_row, start = hover(sample.unsteady or scenario.group == "unsteady")
-                rows.append(_no_hover_row(trim_row, scenario) if start is None else
-                            run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name], start))
+                rows.append(run_one(ctx, controller, fmu, sample, scenario, reference, catalogue[scenario.name], start))
     return rows
 
 

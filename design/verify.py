@@ -56,7 +56,7 @@ class Run:
     metrics: dict = field(default_factory=dict)
     recovery: Recovery | None = None     # design.recovery.assess of the run
     disturbed: bool = False              # run under a disturbance (judged by lost(), not by the bands)
-    final: "LoopState | None" = None     # the loop at the last sample, before its command
+    final: LoopState | None = None       # the loop at the last sample, before its command
 
     @property
     def lost(self) -> str:

@@ -345,7 +345,7 @@ def _fly(ctx: Context, controller, fmu: Path, sample: PlantSample, scenario: Sce
         seed = int(np.random.SeedSequence([sample.noise_seed, scenario_index]).generate_state(1)[0])
     T = controller.sample_time or 1.0 / controller.trim_inputs["frequency"]
     row = {"design": ctx.label or controller.design, "method": controller.design, "sample": sample.index, "scenario": scenario.name, "group": scenario.group,
-           "nominal": sample.nominal, "unsteady": unsteady, "from_own_hover": start is not None, "delay_s": sample.delay, "sampling_phase": sample.sample_phase,
+           "nominal": sample.nominal, "unsteady": unsteady, "flown": True, "from_own_hover": start is not None, "delay_s": sample.delay, "sampling_phase": sample.sample_phase,
            **{f"p_{k}": float(v) for k, v in sample.values.items()}}
     started, cpu_started = _time.perf_counter(), _time.process_time()
     try:
@@ -385,7 +385,7 @@ def _no_hover_row(trim_row: dict, scenario: Scenario) -> dict:
     """The row of a scenario not flown because the sample's own hover was lost."""
     keep = ("design", "method", "sample", "nominal", "unsteady", "delay_s", "sampling_phase")
     return {**{k: v for k, v in trim_row.items() if k in keep or k.startswith("p_")},
-            "scenario": scenario.name, "group": scenario.group, "from_own_hover": False,
+            "scenario": scenario.name, "group": scenario.group, "flown": False, "from_own_hover": False,
             "recovered": False, "held": False, "tumbled": False, "settle_time_s": math.inf,
             "attitude_settle_time_s": math.inf, "run_seconds": 0.0, "run_cpu_seconds": 0.0,
             "reason": f"not flown: no hover to start from ({TRIM_SCENARIO}: {trim_row['reason']})"[:300]}
@@ -614,6 +614,8 @@ def _rate(frame) -> dict:
     att = att[np.isfinite(att)]
     return {"runs": n, "recovered": k, "success_rate": k / n if n else 0.0, "wilson95": [lo, hi],
             "tumbled": int(frame["tumbled"].sum()), "held": int(frame["held"].sum()),
+            # not flown: the plant's own hover (the trim scenario) was lost, so there was nothing to start from
+            "not_flown": int((~frame["flown"].astype(bool)).sum()) if "flown" in frame else 0,
             "settle_time_s": {**pct, "max": float(settle.max()) if settle.size else None},
             "attitude_recovered": int(att.size),
             "attitude_settle_time_s": {f"p{q}": (float(np.percentile(att, q)) if att.size else None) for q in (50, 90)}}
@@ -657,14 +659,14 @@ def summary_markdown(result: CampaignResult, plots: dict | None = None) -> str:
              f"{result.wall_seconds:.1f} s. Recovered = `design.recovery.assess` (angles within 2 deg, "
              "velocities within 0.02 m/s, staying there, no tumble). Sampled, not proved.", "",
              "| design | scenario | recovered | rate | Wilson 95% | settle p50 [ms] | p90 | p95 | tumbled "
-             "| attitude back | attitude p50 [ms] | p90 |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| not flown (no hover) | attitude back | attitude p50 [ms] | p90 |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for design, d in s["designs"].items():
         for name, r in [*d["scenarios"].items(), ("**all**", d["overall"])]:
             st, at = r["settle_time_s"], r["attitude_settle_time_s"]
             lines.append(f"| {design} | {name} | {r['recovered']}/{r['runs']} | {r['success_rate']:.0%} | "
                          f"{r['wilson95'][0]:.0%}–{r['wilson95'][1]:.0%} | {ms(st['p50'])} | {ms(st['p90'])} | "
-                         f"{ms(st['p95'])} | {r['tumbled']} | {r['attitude_recovered']}/{r['runs']} | "
+                         f"{ms(st['p95'])} | {r['tumbled']} | {r['not_flown']} | {r['attitude_recovered']}/{r['runs']} | "
                          f"{ms(at['p50'])} | {ms(at['p90'])} |")
     lines += ["", "By scenario group (the disturbances as fractions of the weight are not scaled to the bound "
               "the designs are made for):", "", "| design | " + " | ".join(GROUPS.values()) + " |",
@@ -673,7 +675,9 @@ def summary_markdown(result: CampaignResult, plots: dict | None = None) -> str:
         cells = [d["groups"].get(g) for g in GROUPS]
         lines.append(f"| {design} | " + " | ".join("–" if r is None else f"{r['recovered']}/{r['runs']} ({r['tumbled']} "
                                                    "tumbled)" for r in cells) + " |")
-    lines += ["", "Attitude back: the three angles alone within 2 deg and staying (velocities not asked), the "
+    lines += ["", "Not flown: the plant's own hover (hover_from_trim, flown from the trim commands first) was lost, "
+              "so its other scenarios had nothing to start from; they count as not recovered.",
+              "", "Attitude back: the three angles alone within 2 deg and staying (velocities not asked), the "
               "measure of the flies' times: roll up to 100 deg in 30 +- 7 ms (Beatus et al. 2015), pitch up to "
               "40 deg in 29 +- 8 ms (Whitehead et al. 2015)."]
     for title, path in (plots or {}).items():

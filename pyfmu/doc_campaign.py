@@ -71,12 +71,13 @@ def _ms(x) -> str:
 
 def overall_table(held: bool) -> str:
     res = campaign(held)
-    lines = ["| design | recovered | rate | Wilson 95% | tumbled | settle p50 [ms] | attitude back | attitude p50 [ms] |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| design | recovered | rate | Wilson 95% | tumbled | not flown (no hover) | settle p50 [ms] | attitude back | "
+             "attitude p50 [ms] |", "|---|---|---|---|---|---|---|---|---|"]
     for design, d in res.summary["designs"].items():
         r = d["overall"]
         lines.append(f"| {design} | {r['recovered']}/{r['runs']} | {r['success_rate']:.1%} | "
-                     f"{r['wilson95'][0]:.1%}–{r['wilson95'][1]:.1%} | {r['tumbled']} | {_ms(r['settle_time_s']['p50'])} | "
+                     f"{r['wilson95'][0]:.1%}–{r['wilson95'][1]:.1%} | {r['tumbled']} | {r['not_flown']} | "
+                     f"{_ms(r['settle_time_s']['p50'])} | "
                      f"{r['attitude_recovered']}/{r['runs']} | {_ms(r['attitude_settle_time_s']['p50'])} |")
     return "\n".join(lines)
 
@@ -114,7 +115,8 @@ def _counts(held: bool) -> dict:
     t = res.table
     return {"runs": len(t), "per_design": len(t) // len(DESIGNS), "scenarios": t["scenario"].nunique(),
             "rates": {d: v["overall"]["success_rate"] for d, v in res.summary["designs"].items()},
-            "tumbled": {d: v["overall"]["tumbled"] for d, v in res.summary["designs"].items()}}
+            "tumbled": {d: v["overall"]["tumbled"] for d, v in res.summary["designs"].items()},
+            "not_flown": {d: v["overall"]["not_flown"] for d, v in res.summary["designs"].items()}}
 
 
 def results_block() -> str:
@@ -131,7 +133,10 @@ def results_block() -> str:
              f"{SAMPLES} plants (seed {SEED}), {drawn['scenarios']} scenarios, {WINGBEATS} wingbeats per run, every "
              f"design on the same plants ({drawn['per_design']} runs per design):", "",
              f"**Everything declared drawn** ({drawn['runs']} runs):", "", overall_table(False), "",
-             "Per scenario: recovered / plants (tumbled runs):", "", scenario_table(False), "",
+             "Per scenario: recovered / plants (tumbled runs). Where a design's plant tumbles in `hover_from_trim` "
+             "(the undisturbed hover from the trim commands, flown first), that plant's other scenarios have no hover to "
+             "start from: they are not flown and count as lost (the first table's \"not flown\").", "",
+             scenario_table(False), "",
              "By scenario group: recovered / runs (tumbled runs); the disturbances as fractions of the weight are "
              "not scaled to the bound the designs are made for:", "", group_table(False), "",
              f"**Delay held at the designs' 5 ms and the sampling phase at 0** (species values, unsteady strengths and "
@@ -139,8 +144,10 @@ def results_block() -> str:
              "On these plants: "
              + ("no design recovers a run with everything drawn" if drawn["rates"][best] == 0 else
                 f"at most {rate_text(drawn, best)} of the runs recover with everything drawn ({best})")
-             + f", and {sum(drawn['tumbled'].values())} of the {drawn['runs']} runs tumble; with the delay and the "
-             f"phase held, {sum(held['tumbled'].values())} tumble and "
+             + f", and {sum(drawn['tumbled'].values())} of the {drawn['runs']} runs tumble and "
+             f"{sum(drawn['not_flown'].values())} are not flown (the plant's hover from the trim commands lost); "
+             f"with the delay and the phase held, {sum(held['tumbled'].values())} tumble, "
+             f"{sum(held['not_flown'].values())} are not flown and "
              + ("none recovers" if held["rates"][best_held] == 0 else
                 f"at most {rate_text(held, best_held)} recover ({best_held})") + "."]
     return "\n".join(lines)
@@ -153,10 +160,12 @@ def robust_block() -> str:
     mine = t[t["design"] == "robust"]
     tumbled = mine[mine["tumbled"]]["scenario"].value_counts()
     where = ", ".join(f"{s} {n}" for s, n in sorted(tumbled.items())) or "none"
-    others = ", ".join(f"{d} {int(g['tumbled'].sum())}" for d, g in t.groupby("design") if d != "robust")
+    others = ", ".join(f"{d} {int(g['tumbled'].sum())} and {int((~g['flown']).sum())}" for d, g in t.groupby("design")
+                       if d != "robust")
     return (f"With everything drawn ({len(mine)} runs per design, above) the robust design on the maps tumbles in "
-            f"{int(mine['tumbled'].sum())} runs (by scenario: {where}; the others: {others}) and recovers "
-            f"{int(mine['recovered'].sum())}.")
+            f"{int(mine['tumbled'].sum())} runs (by scenario: {where}), {int((~mine['flown']).sum())} are not flown "
+            f"(its hover from the trim commands lost), and it recovers {int(mine['recovered'].sum())}; the others "
+            f"tumble and are not flown in: {others}.")
 
 
 def moved_scenarios() -> list[str]:

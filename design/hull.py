@@ -71,13 +71,14 @@ class HullCertificate:
     lmi_min_eigenvalue: float | None    # of the LMIs at the hull's rate, on the full closed loops
     blocks: list = field(default_factory=list)   # the decoupled blocks' sizes
     solves: int = 0
+    hulls: list = field(default_factory=list)    # with several hulls: [{"vertices": [index], "decay_rate"}]
 
     def to_dict(self) -> dict:
         return {"decay_rate": self.decay_rate, "hull_decay_rate": self.hull_decay_rate,
                 "vertex_decay_rate": self.vertex_decay_rate, "remainder_decay_rate": self.remainder_decay_rate,
                 "slowest_remainder": self.slowest_remainder, "vertices": self.vertices, "remainder": self.remainder,
                 "sample_time": self.sample_time, "lmi_min_eigenvalue": self.lmi_min_eigenvalue,
-                "blocks": list(self.blocks), "solves": self.solves}
+                "blocks": list(self.blocks), "solves": self.solves, "hulls": [dict(h) for h in self.hulls]}
 
 
 def _rate(radius: float, T: float) -> float:
@@ -220,14 +221,36 @@ def hull_rate_of_loops(loops, T: float, solver=None, blocks=None) -> tuple[float
     return rate, least, solves, sizes
 
 
+def hull_rate_of_groups(loops, T: float, groups, solver=None):
+    """(rate [1/s] on the union of the hulls, least LMI eigenvalue, solves, the last hull's block
+    sizes, each hull's rate): ``hull_rate_of_loops`` on each group of loops (indices into
+    loops), the union's rate the slowest hull's; the first hull not proved ends it (rate None;
+    the hulls after it are not tried, None in the list)."""
+    rates, least, solves, sizes = [], [], 0, []
+    for g in groups:
+        r, e, n, sizes = hull_rate_of_loops([loops[i] for i in g], T, solver)
+        rates.append(r)
+        least.append(e)
+        solves += n
+        if r is None:
+            rates += [None] * (len(groups) - len(rates))
+            return None, e, solves, sizes, rates
+    return min(rates), min(least), solves, sizes, rates
+
+
 def hull_decay_rate(controller, vertices, remainder=(), *, remainder_labels=None, solver=None,
-                    tolerance=None, ranges=None) -> HullCertificate:
+                    tolerance=None, ranges=None, hulls=None) -> HullCertificate:
     """The decay rate the controller is proved to hold on the family (module docstring).
     vertices: DiscretePlants (the hull's corners); remainder: DiscretePlants, or (plant, weights)
-    pairs as ``pyfmu.polytope`` gives them (the weights are not used), each proved alone."""
+    pairs as ``pyfmu.polytope`` gives them (the weights are not used), each proved alone.
+    hulls: lists of vertex indices, each the corners of a hull of its own (their union is what is
+    proved; the hull rate is the slowest one's); default one hull of every vertex."""
     vertices = list(vertices)
     if not vertices:
         raise HullError("hull: no vertex maps")
+    groups = [list(range(len(vertices)))] if hulls is None else [list(h) for h in hulls]
+    if not groups or any(not g for g in groups) or sorted({i for g in groups for i in g}) != list(range(len(vertices))):
+        raise HullError(f"hull: the hulls {groups} must be non-empty and cover the {len(vertices)} vertices")
     rem = [r[0] if isinstance(r, tuple) else r for r in remainder]
     names = list(remainder_labels) if remainder_labels is not None else [f"remainder plant {k}" for k in range(len(rem))]
     if len(names) != len(rem):
@@ -245,7 +268,7 @@ def hull_decay_rate(controller, vertices, remainder=(), *, remainder_labels=None
     d = _internal_scaling(loops[0], nz)
     loops = [A * d[None, :] / d[:, None] for A in loops]       # D^-1 A D
     vertex_rate = min(_rate(spectral_radius(A), T) for A in loops)
-    hull, least, solves, sizes = hull_rate_of_loops(loops, T, solver)
+    hull, least, solves, sizes, per_hull = hull_rate_of_groups(loops, T, groups, solver)
     rem_rates = [_rate(spectral_radius(padded_closed_loop(controller, p, L, x_scale, v_scale)), T) for p in rem]
     slowest = int(np.argmin(rem_rates)) if rem_rates else None
     rem_rate = rem_rates[slowest] if rem_rates else None
@@ -256,7 +279,9 @@ def hull_decay_rate(controller, vertices, remainder=(), *, remainder_labels=None
     return HullCertificate(decay_rate=total, hull_decay_rate=hull, vertex_decay_rate=vertex_rate,
                            remainder_decay_rate=rem_rate, slowest_remainder=names[slowest] if rem_rates else None,
                            vertices=len(vertices), remainder=len(rem), sample_time=T, lmi_min_eigenvalue=least,
-                           blocks=sizes, solves=solves)
+                           blocks=sizes, solves=solves,
+                           hulls=[] if hulls is None else [{"vertices": g, "decay_rate": r}
+                                                           for g, r in zip(groups, per_hull)])
 
 
 def on_family(controller, family) -> HullCertificate:
@@ -266,17 +291,31 @@ def on_family(controller, family) -> HullCertificate:
                            remainder_labels=[r.label for r in family.remainder])
 
 
-def on_declared_maps(controller, maps) -> HullCertificate:
+def delay_segments(plants) -> list[list[int]]:
+    """The indices of the plants at each two adjacent delay nodes (the plants' own delays): the
+    corners of one delay segment each; one group when they share one delay."""
+    nodes = sorted({round(p.delay, 12) for p in plants})
+    if len(nodes) == 1:
+        return [list(range(len(plants)))]
+    return [[i for i, p in enumerate(plants) if round(p.delay, 12) in (a, b)] for a, b in zip(nodes[:-1], nodes[1:])]
+
+
+def on_declared_maps(controller, maps, *, per_delay_segment: bool = True) -> HullCertificate:
     """``hull_decay_rate`` on the maps a delay-range LQR was made on (``design.lqr_delays.DeclaredMaps``):
     the hull of its vertex maps, and each of its other maps (the nominal plant's delay nodes and
-    sampling phases, the drawn plants) and check maps alone."""
+    sampling phases, the drawn plants) and check maps alone.  per_delay_segment: one hull per two
+    adjacent delay nodes (``delay_segments``: the parameter box's corners at both), which covers
+    the maps between those nodes, not the combinations of far-apart delays the hull of every
+    vertex also holds (on lqr --delay-range's own family the LMIs prove the segments and not that
+    hull, docs/design.md)."""
     vertex = set(maps.vertex)
     if not vertex:
         raise HullError("hull: the design's maps have no vertex maps (made without its family)")
     rest = [(p, lab) for i, (p, lab) in enumerate(zip(maps.plants, maps.labels)) if i not in vertex]
     rest += list(zip(maps.check, (f"{lab} (check)" for lab in maps.check_labels)))
-    return hull_decay_rate(controller, [maps.plants[i] for i in maps.vertex], [p for p, _ in rest],
-                           remainder_labels=[lab for _, lab in rest])
+    corners = [maps.plants[i] for i in maps.vertex]
+    return hull_decay_rate(controller, corners, [p for p, _ in rest], remainder_labels=[lab for _, lab in rest],
+                           hulls=delay_segments(corners) if per_delay_segment else None)
 
 
 def robust_family(species="drosophila"):

@@ -847,7 +847,10 @@ def cmd_certify(args) -> int:
                 continue
             maps = declared_maps_of(c)
             results[name] = on_declared_maps(c, maps).to_dict()
-            families[name] = {"vertices": [maps.labels[i] for i in maps.vertex],
+            corners = [maps.labels[i] for i in maps.vertex]
+            for h in results[name]["hulls"]:             # the vertex indices as the maps' labels
+                h["vertices"] = [corners[i] for i in h["vertices"]]
+            families[name] = {"vertices": corners,
                               "remainder_plants": len(maps.plants) + len(maps.check) - len(maps.vertex)}
         except (HullError, DesignError) as exc:
             raise ValueError(f"certify {name}: {exc}") from None
@@ -862,7 +865,11 @@ def cmd_certify(args) -> int:
                   f"({'; '.join(v.label for v in family.vertices)}) and {len(family.remainder)} remainder plants")
         for name, f in families.items():
             print(f"# {name}: the maps it was made on, {len(f['vertices'])} vertex maps and {f['remainder_plants']} "
-                  f"remainder plants (its other maps and check maps)")
+                  f"remainder plants (its other maps and check maps); one hull per delay segment (the corners at "
+                  f"two adjacent delay nodes):")
+            for h in results[name]["hulls"]:
+                rate = "not proved" if h["decay_rate"] is None else f"{h['decay_rate']:.3g}/s"
+                print(f"#   {rate}: {'; '.join(h['vertices'])}")
         print("# PROVED: the decay rate of the linear sampled loop on the vertices' convex hull (a Lyapunov function "
               "per plant of the hull) and, each alone, at every remainder plant; not the commands' ranges, "
               "not large perturbations (campaign)")
@@ -1172,7 +1179,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     ce = sub.add_parser("certify", help="the decay rate each law is proved to hold on a family of one-wingbeat "
                                         "maps (the robust design's, or --family design the file's own): the convex "
-                                        "hull of its vertices and each remainder plant (design.hull; minutes)")
+                                        "hull of its vertices and each remainder plant (design.hull; minutes for "
+                                        "the robust family, an hour and more for a delay-range LQR's own)")
     ce.add_argument("controller", nargs="+", help="controller JSON (a discrete law: design --model sampled)")
     ce.add_argument("--species", default=None, help="species (default: the controller file's)")
     ce.add_argument("--family", choices=("robust", "design"), default="robust",

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from design.hull import HullError, hull_decay_rate, hull_rate_of_loops, lmi_min_eigenvalue
+from design.hull import HullError, delay_segments, hull_decay_rate, hull_rate_of_groups, hull_rate_of_loops, lmi_min_eigenvalue
 from design.hull import RATE_TOLERANCE
 
 T = 1.0
@@ -36,6 +36,31 @@ def test_a_hull_with_an_unstable_midpoint_is_not_proved():
     assert rate is None
     # the bisection halves from the loops' own rate down to RATE_TOLERANCE of it, then asks rate 0
     assert solves <= math.ceil(math.log2(1 / RATE_TOLERANCE)) + 1
+
+
+def test_hulls_of_adjacent_corners_are_proved_where_the_hull_of_all_is_not():
+    """U = [[0.5, 2], [0, 0.5]], 0.5 I and U^T (a path of three nodes, as the delay nodes are):
+    every combination of U and 0.5 I is upper triangular with both eigenvalues 0.5, and so of
+    0.5 I and U^T, but the midpoint of U and U^T has radius 1.5.  The two segments' hulls are
+    proved, never beyond their sampled rate; the hull of all three is not; a first hull that
+    fails ends it."""
+    U = np.array([[0.5, 2.0], [0.0, 0.5]])
+    loops = [U, 0.5 * np.eye(2), U.T]
+    assert hull_rate_of_loops(loops, T)[0] is None
+    rate, least, _, _, per_hull = hull_rate_of_groups(loops, T, [[0, 1], [1, 2]])
+    own = -math.log(0.5) / T
+    assert rate is not None and least > 0 and rate == min(per_hull)
+    for g, r in zip(([0, 1], [1, 2]), per_hull):
+        assert own * (1 - RATE_TOLERANCE) <= r <= _sampled_rate([loops[i] for i in g]) + 1e-9
+    rate, _, _, _, per_hull = hull_rate_of_groups(loops, T, [[0, 2], [1, 2]])
+    assert rate is None and per_hull == [None, None]
+
+
+def test_delay_segments_pair_adjacent_delay_nodes():
+    from types import SimpleNamespace as P
+    plants = [P(delay=d) for d in (5e-3, 9e-3, 12e-3, 5e-3, 9e-3, 12e-3)]
+    assert delay_segments(plants) == [[0, 1, 3, 4], [1, 2, 4, 5]]
+    assert delay_segments(plants[:1] + plants[3:4]) == [[0, 1]]
 
 
 def test_contractions_are_proved_at_their_norm_and_never_beyond_a_sampled_combination():

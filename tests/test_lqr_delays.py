@@ -272,6 +272,11 @@ def test_certify_on_the_design_maps_is_bounded_by_them(small_declared, tmp_path,
     assert 0 < res["hull_decay_rate"] <= res["vertex_decay_rate"] * (1 + 1e-9)
     assert res["decay_rate"] == pytest.approx(min(res["hull_decay_rate"], res["remainder_decay_rate"]))
     assert got["family"] == "design" and res["remainder"] == len(radii) - len(vertex)
+    # one hull per two adjacent delay nodes of the vertices, covering them all; the hull rate the slowest's
+    nodes = small_declared.certificate["maps"]["family"]["vertex_delays_s"]
+    assert len(res["hulls"]) == max(1, len(nodes) - 1)
+    assert {v for h in res["hulls"] for v in h["vertices"]} == set(got["families"][path.stem]["vertices"])
+    assert res["hull_decay_rate"] == min(h["decay_rate"] for h in res["hulls"])
 
 
 def test_certify_on_the_design_maps_refuses_a_file_without_them(over_delays, tmp_path, capsys):

@@ -302,7 +302,7 @@ def delay_segments(plants) -> list[list[int]]:
 
 def on_declared_maps(controller, maps, *, per_delay_segment: bool = True) -> HullCertificate:
     """``hull_decay_rate`` on the maps a delay-range LQR was made on (``design.lqr_delays.DeclaredMaps``):
-    the hull of its vertex maps, and each of its other maps (the nominal plant's delay nodes and
+    the hulls of its vertex maps, and each of its other maps (the nominal plant's delay nodes and
     sampling phases, the drawn plants) and check maps alone.  per_delay_segment: one hull per two
     adjacent delay nodes (``delay_segments``: the parameter box's corners at both), which covers
     the maps between those nodes, not the combinations of far-apart delays the hull of every

@@ -212,7 +212,8 @@ def run_demo(out_dir: str | Path = "demo", species: str = "drosophila", say=prin
     say("      a small Monte Carlo campaign of each design on the declared uncertainty (design.campaign)")
     from design.campaign import demo_section
     campaign_text = demo_section([out / f"{name}.json" for name in designs], out / "campaign", samples=3,
-                                 scenarios=["pitch40", "roll30", "yaw30", "unsteady_hover", "bound_all_steps"])
+                                 scenarios=["hover_from_trim", "pitch40", "roll30", "yaw30", "unsteady_hover",
+                                            "bound_all_steps"])
 
     say(f"[7/{steps}] writing the report")
     g, R = a.species.gravity, a.species.wing_length

@@ -123,6 +123,8 @@ def test_demo_writes_the_report(tmp_path):
     deviations = [t for t in tables if [c.strip() for c in t[0][:3]] == ["design", "scenario", "φ"]]
     assert deviations and not [c for t in deviations for row in t[2:] for c in row if "e-" in c]
     assert "was lost" in report or "**Lost**" in report
+    # the campaign's drawn plants fly their own hover first, a row of the report's table
+    assert "| hover_from_trim |" in report
 
 
 def markdown_tables(text: str) -> list[list[list[str]]]:

@@ -90,6 +90,10 @@ def main() -> None:
         wall = time.perf_counter() - t
         if wall < best.get("in-process", (1e9,))[0]:
             best["in-process"] = (wall, wall, _cpu_share(rows))
+    lost = sum(not r["flown"] for r in rows)
+    if lost:
+        print(f"# {lost} of the {n_runs} runs not flown (their plant's own hover was lost: nothing to compute); "
+              "a design that holds its plants, e.g. lqr --delay-range, measures the runs rather than the per-task cost")
     # one cluster at a time (an idle second cluster's processes would share the cores), started
     # and warmed up (imports, the FMU written on each worker) before the clock starts
     for w in (1, 2):

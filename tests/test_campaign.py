@@ -205,8 +205,10 @@ def test_a_run_goes_on_from_another_run_s_end_as_if_it_had_not_stopped(prepared,
     first = simulate_closed_loop(controller, fmu, reference, {"phi": 0.2}, wingbeats=30, **where, **kw)
     assert first.final.pending, "the test needs a command in flight at the restart"
     rest = simulate_closed_loop(controller, fmu, reference, {}, wingbeats=30, start=first.final, **kw)
+    # q alone 1e-2 rad/s: the pitch rate swings by rad/s within each wingbeat, where the restarted
+    # integration differs most (measured 1.2e-3; the other angles and rates 2e-5 at most)
     for s in ("phi", "theta", "psi", "p", "q", "r"):
-        assert np.max(np.abs(rest.states[s] - whole.states[s][30:])) < (1e-4 if s in "phi theta psi" else 1e-2), s
+        assert np.max(np.abs(rest.states[s] - whole.states[s][30:])) < (1e-2 if s == "q" else 1e-4), s
     for s in ("u", "v", "w", "x", "y", "z"):
         assert np.max(np.abs(rest.states[s] - whole.states[s][30:])) < 1e-5, s
     assert np.max(np.abs(whole.states["phi"][30:])) > 1e-3          # still moving: not a trivial match
